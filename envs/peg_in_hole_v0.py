@@ -63,11 +63,17 @@ true contact force on the peg averaged over the step's physics steps (its
 peak is ``info["peak_contact_force"]``; impacts of the arm's 20 to 50 kg of
 reflected inertia give peaks of hundreds of newtons for a millisecond):
 
-* ``approach``: ``-0.5 * min(lateral / 1 cm, 1)``.
+* ``approach``: ``-0.5 * lateral / (lateral + 1 cm)``: -0.25 at 1 cm, with a
+  gradient at any distance (random early actions carry the peg many cm away).
+* ``descent``: ``0.5 * (1 - min(lateral / 1 cm, 1)) * clip(1 - height / 5 cm, 0, 1)``,
+  with ``height`` the tip's height above the hole's top (0 below it): lowering
+  the peg pays only as far as it is over the hole.
 * ``insertion``: ``clip(depth / 3 cm, 0, 1)`` while the tip is inside the hole's
   opening (else 0).
 * ``success``: ``+1`` while :meth:`is_success` holds.
-* ``excess_force``: ``-max(0, F - 40 N) / 10 N``.
+* ``excess_force``: ``-min(max(0, F - 40 N) / 40 N, 2)``: bounded, so that one
+  jam does not outweigh an episode of progress (an unbounded penalty made the
+  early, random-action returns mostly force noise).
 
 The reward is their sum, exactly; each is in ``info["reward/<name>"]``.
 
@@ -129,7 +135,8 @@ FIXTURE_HEIGHT = 0.15  # m above the table top
 START_HEIGHT = 0.05  # m, tip above the hole's top at reset
 TABLE_TOP = 0.8  # m
 FORCE_LIMIT = 40.0  # N
-FORCE_SCALE = 10.0  # N of excess per unit of penalty
+FORCE_SCALE = 40.0  # N of excess per unit of penalty
+FORCE_PENALTY_CAP = 2.0  # the most the force term takes per step
 TASK_OBS_DIM = 8
 POSITION_SCALE = 0.01  # m per observation unit
 
@@ -452,11 +459,14 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
     def _reward_terms(self) -> dict[str, float]:
         g = self._geometry()
         force = self._contact_force()[0]
+        misalignment = min(g["lateral"] / 0.01, 1.0)
+        height = max(0.0, -g["depth"])
         return {
-            "approach": -0.5 * min(g["lateral"] / 0.01, 1.0),
+            "approach": -0.5 * g["lateral"] / (g["lateral"] + 0.01),
+            "descent": 0.5 * (1.0 - misalignment) * float(np.clip(1.0 - height / START_HEIGHT, 0.0, 1.0)),
             "insertion": float(np.clip(g["depth"] / SUCCESS_DEPTH, 0.0, 1.0)) if g["inside"] else 0.0,
             "success": 1.0 if self._is_success() else 0.0,
-            "excess_force": -max(0.0, force - FORCE_LIMIT) / FORCE_SCALE,
+            "excess_force": -min(max(0.0, force - FORCE_LIMIT) / FORCE_SCALE, FORCE_PENALTY_CAP),
         }
 
     def _is_success(self) -> bool:

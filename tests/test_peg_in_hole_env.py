@@ -22,7 +22,7 @@ from impedance_gym.envs.peg_in_hole_v0 import (
 )
 
 ENV_ID = "impedance_gym/PegInHole-v0"
-TERMS = {"approach", "insertion", "success", "excess_force"}
+TERMS = {"approach", "descent", "insertion", "success", "excess_force"}
 COMPLIANT = {"K": [150.0, 150.0, 600.0] + [300.0] * 3}  # compliant sideways, stiff in rotation
 STIFF = {"K": [5000.0] * 3 + [300.0] * 3}
 
@@ -100,7 +100,8 @@ def test_reward_terms_sum_exactly_and_are_reported(env):
         terms = {key.removeprefix("reward/"): value for key, value in info.items() if key.startswith("reward/")}
         assert set(terms) == TERMS
         assert reward == sum(terms.values())
-        assert -0.5 <= terms["approach"] <= 0 and 0 <= terms["insertion"] <= 1 and terms["excess_force"] <= 0
+        assert -0.5 <= terms["approach"] <= 0 and 0 <= terms["descent"] <= 0.5 and 0 <= terms["insertion"] <= 1
+        assert -2.0 <= terms["excess_force"] <= 0
 
 
 def test_same_seed_same_rollout_and_different_seeds_differ(env):
