@@ -49,7 +49,8 @@ class Configuration:
         source: the agent's name or folder (``"agent"``), or the env id (``"baseline"``).
         fixed_K: the constant stiffness (scalar, N/m) or None (the agent's own gains; the env's default fixed K*).
         level: the level name it came from (``"low"``, ``"medium"``, ``"high"``, a number as text) or "".
-        env_kwargs: extra ``gym.make`` keyword arguments (baselines only).
+        env_kwargs: extra ``gym.make`` keyword arguments; for an agent they update the ones it was trained with
+            (e.g. ``mass_scale`` or ``sensor`` for a robustness study).
         agent_gains: the gains mode the agent was trained in (agents only).
     """
 
@@ -147,7 +148,7 @@ def build(config: Configuration) -> tuple[Any, gym.Env]:
         from impedance_gym.policies import FixedGainsWrapper, load
 
         agent = load(config.source)
-        env = agent.make_env()
+        env = agent.make_env(**dict(config.env_kwargs))
         if config.fixed_K is not None:
             default = env.unwrapped.layout.fixed
             variable = env.unwrapped.layout.variable_gains
