@@ -36,6 +36,8 @@ from robosuite.controllers.composite.composite_controller import (  # noqa: E402
 )
 from robosuite.controllers.parts.controller import Controller  # noqa: E402
 from robosuite.controllers.parts.controller_factory import controller_factory  # noqa: E402
+from robosuite.controllers.parts.gripper.simple_grip import SimpleGripController  # noqa: E402
+from robosuite.environments.robot_env import RobotEnv  # noqa: E402
 
 from impedance_gym.envs.impedance_arm import ArmBinding, ArmControlConfig, ImpedanceArm  # noqa: E402
 
@@ -144,6 +146,76 @@ def bind_arm(env: Any, arm_controller: ImpedanceArm, arm: str = "right") -> None
             f"the {arm!r} arm is not driven by {ARM_CONTROLLER_TYPE}; build the env with impedance_controller_config"
         )
     part.arm = arm_controller
+
+
+def lite_substeps_supported(env: Any, arm: ImpedanceArm) -> bool:
+    """Whether :func:`policy_step` may run the physics steps after a policy step's first one itself.
+
+    That holds when robosuite's per-physics-step work there reduces to the law: one robot, every part
+    enabled, one arm, driven by :class:`ImpedancePartController` bound to ``arm``, every other part a
+    ``SimpleGripController`` without interpolator (its command is constant within a policy step), the
+    task's ``_pre_action`` robosuite's own (a task that does per-physics-step work there keeps robosuite's
+    loop), every observable disabled, lite physics, no viewer. Check it again after each reset: robosuite
+    rebuilds its controllers.
+    """
+    if len(env.robots) != 1 or not env.lite_physics or env.viewer is not None:
+        return False
+    if any(observable.is_enabled() for observable in env._observables.values()):
+        return False
+    if type(env)._pre_action is not RobotEnv._pre_action:
+        return False
+    robot = env.robots[0]
+    parts = robot.composite_controller.part_controllers
+    if not all(robot._enabled_parts.get(name, False) for name in parts):
+        return False
+    arms = [part for part in parts.values() if isinstance(part, ImpedancePartController)]
+    others = [part for part in parts.values() if not isinstance(part, ImpedancePartController)]
+    return (
+        len(arms) == 1
+        and arms[0].arm is arm
+        and all(type(part) is SimpleGripController and part.interpolator is None for part in others)
+    )
+
+
+def policy_step(env: Any, action: np.ndarray, lite_arm: ImpedanceArm | None = None) -> None:
+    """One policy step of robosuite's simulation, as ``env.step(action)`` runs it, less its per-substep overhead.
+
+    robosuite's ``step`` runs, at every physics step, ``mj_step1``, its ``_pre_action`` (each part
+    controller, its output clipped to ctrlrange and written to ``ctrl``), ``mj_step2`` and the
+    observables' update; then ``_post_action`` (reward bookkeeping, e.g. Wipe's markers) and its
+    observation dict. With ``lite_arm`` (the bound arm, only if :func:`lite_substeps_supported`):
+
+    * the first physics step still goes through ``_pre_action``, so the gripper's ``set_goal`` and
+      robosuite's per-policy-step proprioception buffers run as before, at the same state;
+    * the others run the law directly and write only the arm's ``ctrl`` (the gripper's command is
+      the one already written);
+    * the observables' update (all disabled) and the observation dict (unused: the environments read
+      the simulation directly) are skipped; ``_post_action``, ``timestep`` and ``cur_time`` are kept.
+
+    The simulation evolves exactly as under ``env.step``.
+
+    Raises:
+        ValueError: the episode is done (as robosuite's ``step``).
+    """
+    if lite_arm is None:
+        env.step(action)
+        return
+    if env.done:
+        raise ValueError("executing action in terminated episode")
+    env.timestep += 1
+    model, data = env.sim.model._model, env.sim.data._data
+    substeps = int(env.control_timestep / env.model_timestep)  # robosuite's count
+    mujoco.mj_step1(model, data)
+    env._pre_action(action, True)
+    mujoco.mj_step2(model, data)
+    ctrl, actuators, torque = data.ctrl, lite_arm.actuator_ids, lite_arm.compute_torque
+    step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+    for _ in range(substeps - 1):
+        step1(model, data)
+        ctrl[actuators] = torque()
+        step2(model, data)
+    env.cur_time += env.control_timestep
+    env._post_action(action)
 
 
 def make_robosuite_env(task: str, robot: str = "Panda", control_freq: float = 20.0, **kwargs: Any) -> Any:

@@ -34,7 +34,13 @@ from impedance_gym.envs.action_space import ActionLayout, FixedGains, GainBounds
 from impedance_gym.envs.blas import single_threaded_blas
 from impedance_gym.envs.feedback import ForceTorqueSensorFeedback, IdealFeedback, SensorRealism
 from impedance_gym.envs.impedance_arm import ArmControlConfig, ImpedanceArm
-from impedance_gym.envs.robosuite_adapter import arm_binding, bind_arm, make_robosuite_env
+from impedance_gym.envs.robosuite_adapter import (
+    arm_binding,
+    bind_arm,
+    lite_substeps_supported,
+    make_robosuite_env,
+    policy_step,
+)
 
 CARTESIAN_FIXED = {"K": [500.0] * 3 + [50.0] * 3, "damping_ratio": 1.0, "M": [2.0] * 3 + [0.1] * 3}
 CARTESIAN_BOUNDS = {"K": ([50.0] * 3 + [5.0] * 3, [2000.0] * 3 + [200.0] * 3), "damping_ratio": (0.3, 2.0),
@@ -159,7 +165,7 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         self.model = self.sim_env.sim.model._model
         self.data = self.sim_env.sim.data._data
         self.arm = ImpedanceArm(self.model, self.data, arm_binding(self.sim_env), config, 1.0 / control_freq)
-        bind_arm(self.sim_env, self.arm)
+        self._bind_arm()
         n = self.arm.n
         gain_dim = 6 if space == "cartesian" else n
         fixed_default, bounds_default = (
@@ -223,10 +229,16 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
                 sensor.rng = self.np_random
         with single_threaded_blas():
             self.sim_env.reset()
-            bind_arm(self.sim_env, self.arm)
+            self._bind_arm()
             self._reset_task()
             self._start_episode()
             return self._observation(), self._info(reward_terms={}, unstable=False)
+
+    def _bind_arm(self) -> None:
+        """Attach the law to the controllers robosuite built at its last reset; choose the step loop."""
+        bind_arm(self.sim_env, self.arm)
+        # robosuite's loop costs more than the law per physics step; policy_step skips it where it may.
+        self._lite_arm = self.arm if lite_substeps_supported(self.sim_env, self.arm) else None
 
     def _start_episode(self) -> None:
         self.arm.reset()  # runs mj_forward, then holds the current pose
@@ -249,7 +261,7 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         gripper = np.full(self._gripper_dim, self.gripper_action)
         unstable = False
         try:
-            self.sim_env.step(gripper)
+            policy_step(self.sim_env, gripper, self._lite_arm)
         except (mujoco.FatalError, ImpedanceGymError, ValueError, FloatingPointError):
             unstable = True
         warnings = int(self.data.warning.number.sum())

@@ -1,0 +1,42 @@
+"""The lite step loop (robosuite_adapter.policy_step) evolves the simulation exactly as robosuite's own step."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import impedance_gym  # noqa: F401
+
+
+def _rollout(env_id: str, lite: bool, steps: int = 4, **kwargs):
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=3)
+    inner = env.unwrapped
+    assert inner._lite_arm is inner.arm  # the tasks below support it
+    rng = np.random.default_rng(3)
+    rows = []
+    for _ in range(steps):
+        if not lite:
+            inner._lite_arm = None  # robosuite's own env.step
+        obs, reward, terminated, _, info = env.step(rng.uniform(-1, 1, env.action_space.shape))
+        se = inner.sim_env
+        rows.append((obs, reward, terminated, info["tau_cmd"], inner.data.qpos.copy(), inner.data.ctrl.copy(),
+                     se.timestep, se.cur_time, len(getattr(se, "wiped_markers", ()))))  # fmt: skip
+    env.close()
+    return rows
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [("impedance_gym/Door-v0", {}), ("impedance_gym/Wipe-v0", {"model": "pinocchio"})],
+)
+def test_lite_loop_matches_robosuite_step(env_id, kwargs):
+    for lite_row, stock_row in zip(_rollout(env_id, True, **kwargs), _rollout(env_id, False, **kwargs), strict=True):
+        for lite_value, stock_value in zip(lite_row, stock_row, strict=True):
+            np.testing.assert_allclose(lite_value, stock_value, rtol=1e-9, atol=1e-9)
+
+
+def test_task_with_its_own_pre_action_keeps_robosuite_loop():
+    env = gym.make("impedance_gym/PegInHole-v0")
+    env.reset(seed=0)
+    assert env.unwrapped._lite_arm is None  # its scene accumulates contact forces at every physics step
+    env.close()
