@@ -34,11 +34,30 @@ def _train(args: argparse.Namespace) -> int:
     return run_train_command(args)
 
 
+def _sweep_problem(args: argparse.Namespace) -> str:
+    """Why the --sweep/--sweep-episodes/--video arguments cannot run ("" when they can), before anything runs."""
+    if args.sweep_episodes < 1 or args.video < 0:
+        return "--sweep-episodes must be at least 1 and --video at least 0"
+    if not args.sweep:
+        return ""
+    from impedance_gym.eval.robustness import parse_sweeps
+
+    try:
+        parse_sweeps(args.sweep, args.env)
+    except ValueError as error:
+        return str(error)
+    return ""
+
+
 def _eval(args: argparse.Namespace) -> int:
     from impedance_gym.eval.report import run_eval
 
     if not args.agents and not args.baseline:
         print("impedance-gym eval: give --agents and/or --baseline", file=sys.stderr)
+        return 2
+    problem = _sweep_problem(args)
+    if problem:
+        print(f"impedance-gym eval: {problem}", file=sys.stderr)
         return 2
     if args.agents:  # one policy evaluation at a time: torch's thread pool only contends with the envs
         import torch
@@ -57,9 +76,14 @@ def _eval(args: argparse.Namespace) -> int:
         grid_seeds=args.grid_seeds,
         grid_episodes=args.grid_episodes,
         grid_metric=args.grid_metric,
+        sweeps=args.sweep,
+        sweep_episodes=args.sweep_episodes,
+        video=args.video,
     )
     for verdict in results["verdicts"]:
         print("-", verdict["sentence"].replace("**", ""))
+    for sentence in results.get("robustness", {}).get("verdicts", []):
+        print("- robustness:", sentence.replace("**", ""))
     print(f"report: {args.out}/report.md, {args.out}/report.html")
     return 0
 
@@ -78,6 +102,13 @@ in N/m. Agents trained with fixed gains are just further --agents. --grid K ... 
 configuration per gain-learning agent and for the baseline: the K* with the best mean --grid-metric on
 --grid-seeds (held out: they must differ from --seeds).
 
+Robustness (--sweep NAME ...): every configuration again at each size of each sweep, over --sweep-episodes
+episodes of each seed: model_error (pinocchio model, masses x0.8, x1, x1.2; friction unmodelled), ft_noise
+(F/T noise std 0-5 N), ft_delay (F/T delay 0-20 physics steps of 2 ms), hole_error (PegInHole's hole-position
+error 0-10 mm). NAME=TOKEN,TOKEN picks sizes (e.g. ft_noise=0,2). Writes robustness.csv, robustness.json,
+robustness_<sweep>.png and a Robustness section. --video N renders each configuration's first N episodes to
+videos/*.mp4 (offscreen; needs imageio-ffmpeg, the eval extra).
+
 Statistics: mean with a 95 % bootstrap CI per metric (n beside it), rliable IQM and probability of
 improvement of the first learned-gain agent; a metric is won significantly when the winner's CI overlaps
 no other. Episode i of seed s is reset with seed 1000*s + i.
@@ -87,6 +118,23 @@ Example:
       runs/unitmass_sac/fixed_seed0 --baseline --fixed-gains low medium high --episodes 50 --seeds 0 1 2 \\
       --out runs/eval/unitmass
 """
+
+
+def _add_robustness_arguments(evaluation: argparse.ArgumentParser) -> None:
+    evaluation.add_argument(
+        "--sweep",
+        nargs="+",
+        default=[],
+        metavar="NAME",
+        help="robustness sweeps: model_error, ft_noise, ft_delay, hole_error (PegInHole), each NAME or "
+        "NAME=TOKEN,TOKEN (default: none)",
+    )
+    evaluation.add_argument(
+        "--sweep-episodes", type=int, default=10, help="episodes per seed at each sweep size (default: %(default)s)"
+    )
+    evaluation.add_argument(
+        "--video", type=int, default=0, metavar="N", help="render each configuration's first N episodes to MP4"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -180,6 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--grid-episodes", type=int, default=10, help="grid-search episodes per seed")
     evaluation.add_argument("--grid-metric", default="return", help="metric the grid search maximises or minimises")
     evaluation.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default: %(default)s)")
+    _add_robustness_arguments(evaluation)
     evaluation.add_argument("--out", default="runs/eval", help="run directory (default: %(default)s)")
     evaluation.set_defaults(handler=_eval)
     return parser

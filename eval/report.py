@@ -9,7 +9,10 @@ A run directory holds:
 * ``results.json``: the run's settings, configurations, summary, probability
   of improvement, verdicts and first-episode profiles;
 * ``bars.png``, ``profiles.png``, ``stiffness_vs_contact.png``;
-* ``report.md`` and ``report.html``: the tables and who wins each metric.
+* ``report.md`` and ``report.html``: the tables and who wins each metric;
+* with ``--sweep``: ``robustness.csv``, ``robustness.json``, ``robustness_<sweep>.png`` and a "Robustness"
+  section (:mod:`impedance_gym.eval.robustness`); with ``--video N``: ``videos/*.mp4``
+  (:mod:`impedance_gym.eval.video`).
 """
 
 from __future__ import annotations
@@ -275,10 +278,18 @@ def run_eval(
     grid_seeds: list[int] = (100,),
     grid_episodes: int = 10,
     grid_metric: str = "return",
+    sweeps: list[str] = (),
+    sweep_episodes: int = 10,
+    video: int = 0,
 ) -> dict[str, Any]:
-    """Evaluate, then write the run directory ``out`` (see the module docstring); returns results.json's content."""
+    """Evaluate, then write the run directory ``out`` (see the module docstring); returns results.json's content.
+
+    ``sweeps`` (names or ``NAME=TOKEN,...``, :mod:`impedance_gym.eval.robustness`) re-run the configurations over
+    ``sweep_episodes`` episodes per seed at each size; ``video`` > 0 renders each configuration's first episodes.
+    """
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
+    chosen_sweeps = _check_extras(env_id, sweeps, sweep_episodes, video)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
@@ -321,11 +332,56 @@ def run_eval(
         "profiles": profiles(records),
         "episodes": table.to_dict(orient="records"),
     }
+    extra_blocks = _robustness_and_videos(out, configs, chosen_sweeps, seeds, episodes, sweep_episodes, video,
+                                          reps, results)  # fmt: skip
     (out / "results.json").write_text(json.dumps(_json_safe(results), indent=1, default=str))
-    markdown, page = render(report_blocks(settings, configs, summary, improvement, reference, found))
+    markdown, page = render(report_blocks(settings, configs, summary, improvement, reference, found) + extra_blocks)
     (out / "report.md").write_text(markdown)
     (out / "report.html").write_text(page)
     return results
+
+
+def _check_extras(env_id: str, sweeps: list[str], sweep_episodes: int, video: int) -> list[Any]:
+    """The parsed sweeps; raises ValueError (bad sweep, counts) or VideoUnavailableError before anything runs."""
+    from impedance_gym.eval.robustness import parse_sweeps
+
+    if sweeps and sweep_episodes < 1:
+        raise ValueError(f"sweep episodes must be at least 1, got {sweep_episodes}")
+    if video < 0:
+        raise ValueError(f"video must be a non-negative number of episodes, got {video}")
+    if video:
+        from impedance_gym.eval.video import check_renderable
+
+        check_renderable(env_id)
+    return parse_sweeps(list(sweeps), env_id)
+
+
+def _robustness_and_videos(
+    out: Path,
+    configs: list[Configuration],
+    sweeps: list[Any],
+    seeds: list[int],
+    episodes: int,
+    sweep_episodes: int,
+    video: int,
+    reps: int,
+    results: dict[str, Any],
+) -> list[tuple[str, Any]]:
+    """Run the sweeps and render the videos (adding their entries to ``results``); the report blocks they add."""
+    blocks: list[tuple[str, Any]] = []
+    if sweeps:
+        from impedance_gym.eval import robustness
+
+        robust = robustness.write_robustness(out, configs, sweeps, seeds, sweep_episodes, reps)
+        results["robustness"] = {"file": "robustness.json", "verdicts": [v["sentence"] for v in robust["verdicts"]]}
+        blocks += robustness.report_blocks(robust, sweeps)
+    if video:
+        from impedance_gym.eval.video import record_videos
+
+        files = record_videos(configs, seeds, episodes, video, out / "videos")
+        results["videos"] = [str(path.relative_to(out)) for path in files]
+        blocks += [("h2", "Videos"), ("ul", results["videos"])]
+    return blocks
 
 
 def _tally(found: list[Verdict], gains_of: dict[str, str]) -> str:
@@ -429,7 +485,7 @@ def report_blocks(
         ("img", "stiffness_vs_contact.png"),
         (
             "p",
-            "Not measured here: robustness sweeps (surface position, stiffness, sensor noise, model error). "
+            "Robustness sweeps (model error, F/T noise and delay, hole-pose error) run only with --sweep. "
             + ", ".join(sorted(DESCRIPTIVE))
             + " describe the gains and are not ranked.",
         ),

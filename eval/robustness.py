@@ -416,7 +416,8 @@ def sweep_verdict(summary: pd.DataFrame, sweep: Sweep, gains_of: Mapping[str, st
 
     sizes = ", ".join(p.label for p in sweep.points)
     if worst[best] == worst[runner]:
-        head = f"**{sweep.name}** (sizes {sizes}): no configuration holds up better than {runner} ({describe(best)})."
+        tied = [label for label in ranked if worst[label] == worst[best]]
+        head = f"**{sweep.name}** (sizes {sizes}): {', '.join(tied)} hold up equally ({describe(best)})."
     else:
         decided = next(
             name for name, a, b in zip(SWEEP_METRICS, worst[best], worst[runner], strict=True) if a != b
@@ -427,15 +428,28 @@ def sweep_verdict(summary: pd.DataFrame, sweep: Sweep, gains_of: Mapping[str, st
         )
     parts = [head]
     for name in SWEEP_METRICS:
-        weak = not_significant[name]
-        if len(weak) == len(sweep.points):
-            parts.append(f"Differences in {name} are **not significant** at any size.")
-        elif weak:
-            parts.append(f"Differences in {name} are **not significant** at {', '.join(weak)}; significant elsewhere.")
-        else:
-            parts.append(f"The best {name} is significant at every size.")
+        parts.append(_significance_sentence(name, [(label, v) for label, v in found if v.metric == name], sweep))
     return SweepVerdict(sweep.name, best, {k: v[0] for k, v in worst.items()}, tuple(found),
                         {k: tuple(v) for k, v in not_significant.items()}, " ".join(parts))  # fmt: skip
+
+
+def _significance_sentence(metric: str, point_verdicts: Sequence[tuple[str, Verdict]], sweep: Sweep) -> str:
+    """Where ``metric``'s best configuration wins significantly, where not, and where all are equal."""
+    same = [label for label, v in point_verdicts if not v.best]
+    weak = [label for label, v in point_verdicts if v.best and not v.significant]
+    strong = [label for label, v in point_verdicts if v.significant]
+    if len(same) == len(sweep.points):
+        return f"{metric}: every configuration has the same value at every size."
+    pieces = []
+    if strong:
+        pieces.append(f"the best wins significantly at {', '.join(strong)}")
+    if weak:
+        pieces.append(f"differences are **not significant** at {', '.join(weak)}")
+    if same:
+        pieces.append(f"all are equal at {', '.join(same)}")
+    if not point_verdicts:
+        pieces.append("no data")
+    return f"{metric}: " + "; ".join(pieces) + "."
 
 
 def plot_sweep(summary: pd.DataFrame, sweep: Sweep, path: Path, metrics: Sequence[str] = PLOTTED_METRICS) -> Path:
