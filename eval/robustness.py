@@ -237,14 +237,14 @@ def parse_sweep(spec: str, env_id: str) -> Sweep:
     Raises:
         ValueError: an unknown name, a bad or repeated token, or an env the sweep does not apply to.
     """
-    name, _, tokens_text = spec.partition("=")
+    name, equals, tokens_text = spec.partition("=")
     if name not in SWEEPS:
         raise ValueError(f"unknown sweep {name!r}; sweeps: {sorted(SWEEPS)}")
     kind = SWEEPS[name]
     target = env_name(env_id)
     if target not in kind.env_names:
         raise ValueError(f"sweep {name!r} applies only to {[f'{n}-v0' for n in kind.env_names]}, not {env_id!r}")
-    tokens = tuple(t.strip() for t in tokens_text.split(",")) if tokens_text else kind.default_tokens
+    tokens = tuple(t.strip() for t in tokens_text.split(",")) if equals else kind.default_tokens
     if any(not t for t in tokens):
         raise ValueError(f"sweep {name!r}: empty size in {spec!r}")
     points = tuple(kind.make_point(t) for t in tokens)
