@@ -34,6 +34,20 @@ K* >= 0, zeta >= 0, M* > 0, finite, one value or one per axis.
 Bounds must satisfy ``low <= high`` (``low == high`` pins a gain), with
 ``low > 0`` for K* and M* (log-linear decoding) and ``low >= 0`` for zeta.
 
+Rate limit (:class:`GainRateLimit`, optional): the gains a policy decodes
+may move at most so far per policy step from the gains in force, per axis::
+
+    |ln K*_new - ln K*_old| <= rate["K"]          (a factor e^rate per step)
+    |zeta_new - zeta_old|   <= rate["damping_ratio"]
+    |ln M*_new - ln M*_old| <= rate["M"]
+
+A request beyond that is moved to the limit (the decoded value is clipped to
+``[old e^-r, old e^r]``, resp. ``[old - r, old + r]``); only the gains the
+mode decodes are limited (fixed gains are constant anyway). An axis whose old
+K* or M* is below the bound's low (a fixed K* may be 0) may rise from ``low``
+by the factor instead. :data:`DEFAULT_GAIN_RATE_LIMIT` is the arm envs'
+default; ``docs/stability.md`` derives it.
+
 Finite actions outside [-1, 1] are clipped. A wrong shape raises
 :class:`ShapeError`, NaN or inf raises :class:`NonFiniteError` (both are
 ``ValueError``), and nothing is mutated: decoding is a pure function.
@@ -42,6 +56,7 @@ Finite actions outside [-1, 1] are clipped. A wrong shape raises
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from functools import cached_property
 from types import MappingProxyType
@@ -210,6 +225,98 @@ class GainBounds:
         return 2.0 * fraction - 1.0
 
 
+DEFAULT_GAIN_RATE_LIMIT: Mapping[str, float] = MappingProxyType(
+    {"K": math.log(2.0), "damping_ratio": 0.5, "M": math.log(2.0)}
+)
+"""The arm envs' default ``gain_rate_limit``, per policy step: K* and M* change by at most a factor 2,
+zeta by at most 0.5. A factor 2 at most doubles the designed loop's stored energy per step, which the
+damper at the default fixed gains takes out again within a step at 20 Hz (``docs/stability.md``)."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class GainRateLimit:
+    """Largest change of each gain per policy step, per axis (see the module docstring).
+
+    ``K`` and ``M``: the largest ``|ln(new / old)|`` (dimensionless; ln 2 lets a gain double or halve);
+    ``damping_ratio``: the largest ``|new - old|``. Each is a positive finite scalar or (dim,) vector,
+    or None for no limit on that gain; after construction each is a read-only (dim,) array or None.
+
+    Raises:
+        InvalidGainsError: a limit is not positive, e.g.
+            ``"gain_rate_limit['K'] must be positive, got 0 on axis 0"`` (use None for no limit).
+        ShapeError: a vector does not have ``dim`` entries.
+        NonFiniteError: a limit is NaN or infinite.
+    """
+
+    dim: int
+    K: np.ndarray | None = None
+    damping_ratio: np.ndarray | None = None
+    M: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        dim = _check_dim(self.dim)
+        object.__setattr__(self, "dim", dim)
+        for key in GAIN_KEYS:
+            value = getattr(self, key)
+            if value is None:
+                continue
+            name = f"gain_rate_limit[{key!r}]"
+            values = _per_axis(name, value, dim)
+            if (values <= 0).any():
+                i = _first_axis(values <= 0)
+                raise InvalidGainsError(f"{name} must be positive, got {values[i]:.6g} on axis {i}")
+            object.__setattr__(self, key, values)
+
+    @classmethod
+    def from_mapping(
+        cls, spec: Mapping[str, object] | None, dim: int, default: Mapping[str, object] | None = None
+    ) -> GainRateLimit | None:
+        """The limit a ``gain_rate_limit`` argument gives: None for None (no limit at all); otherwise
+        ``default`` (None: no limits) with the keys in ``spec`` replaced (a missing key keeps its default,
+        a key set to None has no limit).
+
+        Raises:
+            InvalidGainsError: not a dict, or an unknown key, e.g.
+                ``"gain_rate_limit has unknown keys ['B']; valid keys are ['K', 'damping_ratio', 'M']"``,
+                or an invalid limit (see the class).
+        """
+        if spec is None:
+            return None
+        _check_unknown_keys("gain_rate_limit", spec)
+        return cls(dim, **{**dict(default or {}), **dict(spec)})
+
+    def apply(
+        self,
+        previous: Mapping[str, np.ndarray],
+        requested: Mapping[str, np.ndarray],
+        keys: tuple[str, ...],
+        bounds: GainBounds,
+    ) -> dict[str, np.ndarray]:
+        """``requested`` with each gain of ``keys`` moved at most the limit from ``previous`` (new dict; pure).
+
+        Args:
+            previous: per-axis gains in force, ``{"K", "damping_ratio", "M"}`` each (dim,).
+            requested: the decoded gains, same keys.
+            keys: the gains to limit (those the action decodes).
+            bounds: the decoding bounds (their low is where a gain below it may rise from).
+        """
+        out = dict(requested)
+        for key in keys:
+            rate = getattr(self, key)
+            if rate is None:
+                continue
+            old = np.asarray(previous[key], dtype=np.float64)
+            new = np.asarray(requested[key], dtype=np.float64)
+            if key in _LOG_KEYS:
+                factor = np.exp(rate)
+                low, high = old / factor, np.maximum(old, bounds.K[0] if key == "K" else bounds.M[0]) * factor
+            else:  # an axis with K* = 0 has no finite damping ratio in force: nothing to limit from
+                finite = np.isfinite(old)
+                low, high = np.where(finite, old - rate, -np.inf), np.where(finite, old + rate, np.inf)
+            out[key] = np.minimum(np.maximum(new, low), high)
+        return out
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class FixedGains:
     """Gains held constant: all of them in ``fixed`` mode, the undecoded ones otherwise.
@@ -287,16 +394,19 @@ class ActionLayout:
         bounds: gain bounds (their ``dim`` is the gain dimension d).
         fixed: fixed gains, same d.
         mode: one of :data:`GAINS_MODES`.
+        rate_limit: the largest gain change per policy step (None: none), same d;
+            :meth:`decode` and :meth:`gain_values` apply it when given the gains in force.
 
     Raises:
         ValueError: unknown mode, negative ``trajectory_dim`` or an empty action.
-        ShapeError: ``bounds.dim != fixed.dim``.
+        ShapeError: ``bounds.dim != fixed.dim`` (or ``rate_limit.dim``).
     """
 
     trajectory_dim: int
     bounds: GainBounds
     fixed: FixedGains
     mode: str = "variable_kd"
+    rate_limit: GainRateLimit | None = None
 
     def __post_init__(self) -> None:
         check_gains_mode(self.mode)
@@ -306,6 +416,8 @@ class ActionLayout:
         object.__setattr__(self, "trajectory_dim", int(n))
         if self.bounds.dim != self.fixed.dim:
             raise ShapeError("fixed gains", (self.bounds.dim,), (self.fixed.dim,))
+        if self.rate_limit is not None and self.rate_limit.dim != self.bounds.dim:
+            raise ShapeError("gain rate limit", (self.bounds.dim,), (self.rate_limit.dim,))
         if self.size == 0:
             raise ValueError("the action is empty: trajectory_dim is 0 and the gains are fixed")
 
@@ -356,10 +468,12 @@ class ActionLayout:
             raise NonFiniteError("action")
         return np.clip(array, -1.0, 1.0)
 
-    def gain_values(self, action: object) -> dict[str, np.ndarray]:
+    def gain_values(self, action: object, previous: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
         """Per-axis gain values ``{"K", "damping_ratio", "M"}`` (each (d,)) an action decodes to (see :meth:`check`).
 
-        Decoded gains come from the action, the others are copies of the fixed gains.
+        Decoded gains come from the action, the others are copies of the fixed gains. With
+        ``previous`` (the gains in force, same keys) and a :attr:`rate_limit`, the decoded gains
+        move at most the limit from ``previous``.
         """
         unit = self.check(action)
         values = {}
@@ -368,12 +482,17 @@ class ActionLayout:
                 values[key] = self.bounds.from_unit(key, unit[self._slice_table[_SLICE_OF_KEY[key]]])
             else:
                 values[key] = getattr(self.fixed, key).copy()
+        if previous is not None and self.rate_limit is not None and self.variable_gains:
+            values = self.rate_limit.apply(previous, values, self.variable_gains, self.bounds)
         return values
 
-    def decode(self, action: object) -> DecodedAction:
-        """Decode an action: the unit trajectory increment and this step's gains (pure; see :meth:`check`)."""
+    def decode(self, action: object, previous: Mapping[str, np.ndarray] | None = None) -> DecodedAction:
+        """Decode an action: the unit trajectory increment and this step's gains (pure; see :meth:`check`).
+
+        ``previous``: the gains in force, for the rate limit (see :meth:`gain_values`).
+        """
         unit = self.check(action)
-        values = self.gain_values(unit)
+        values = self.gain_values(unit, previous)
         if self.mode == "fixed":
             gains = self.fixed.gains  # immutable, so it is shared
         else:

@@ -30,7 +30,14 @@ from gymnasium.utils import EzPickle
 from impedance_gym.control import so3_exp, so3_log
 from impedance_gym.control.exceptions import ImpedanceGymError
 from impedance_gym.control.stability import DEFAULT_INERTIA_FLOOR
-from impedance_gym.envs.action_space import ActionLayout, FixedGains, GainBounds, check_gains_mode
+from impedance_gym.envs.action_space import (
+    DEFAULT_GAIN_RATE_LIMIT,
+    ActionLayout,
+    FixedGains,
+    GainBounds,
+    GainRateLimit,
+    check_gains_mode,
+)
 from impedance_gym.envs.blas import single_threaded_blas
 from impedance_gym.envs.feedback import ForceTorqueSensorFeedback, IdealFeedback, SensorRealism
 from impedance_gym.envs.impedance_arm import ArmControlConfig, ImpedanceArm
@@ -81,6 +88,12 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         ext_force_source: ``"ft_sensor"``, ``"ideal"`` or ``"none"``.
         fixed_gains: ``{"K", "damping_ratio", "M"}``, scalars or per-axis vectors; missing keys keep defaults.
         gain_bounds: same keys, each a ``(low, high)`` pair.
+        gain_rate_limit: the largest change per policy step of the gains the policy sets, from the gains
+            in force: ``{"K": max |ln K* change|, "damping_ratio": max |zeta change|, "M": max |ln M* change|}``
+            (scalars or per-axis; a missing key keeps its default, a key set to None has no limit);
+            ``"default"``: :data:`~impedance_gym.envs.action_space.DEFAULT_GAIN_RATE_LIMIT` (K* and M* at
+            most double or halve, zeta moves at most 0.5); None: no limit. ``info["K"]``, ``["B"]`` and
+            ``["M"]`` are the limited gains in force (``docs/stability.md``).
         control_freq: policy rate, Hz (the law runs at robosuite's 500 Hz physics rate).
         render_mode: None or ``"rgb_array"``.
         sensor: F/T sensor imperfections.
@@ -129,13 +142,14 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         passivity: str = "none",
         tank_capacity: float = 0.5,
         inertia_floor: float | str | None = "default",
+        gain_rate_limit: Mapping[str, Any] | str | None = "default",
         **task_kwargs: Any,
     ) -> None:
         EzPickle.__init__(self, robot=robot, space=space, gains=gains, model=model,
                           ext_force_source=ext_force_source, fixed_gains=fixed_gains, gain_bounds=gain_bounds,
                           control_freq=control_freq, render_mode=render_mode, sensor=sensor, mass_scale=mass_scale,
                           model_friction=model_friction, passivity=passivity, tank_capacity=tank_capacity,
-                          inertia_floor=inertia_floor, **task_kwargs)  # fmt: skip
+                          inertia_floor=inertia_floor, gain_rate_limit=gain_rate_limit, **task_kwargs)  # fmt: skip
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if self.supported_robots is not None and robot not in self.supported_robots:
@@ -145,6 +159,8 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         if not (np.isfinite(control_freq) and 0 < control_freq <= 500):
             raise ValueError(f"control_freq must be in (0, 500] Hz, got {control_freq!r}")
         check_gains_mode(gains)
+        if isinstance(gain_rate_limit, str) and gain_rate_limit != "default":
+            raise ValueError(f"gain_rate_limit must be a dict, 'default' or None, got {gain_rate_limit!r}")
         config = ArmControlConfig(
             space=space, model=model, ext_force_source=ext_force_source, sensor=sensor or SensorRealism(),
             mass_scale=mass_scale, model_friction=model_friction, passivity=passivity, tank_capacity=tank_capacity,
@@ -176,6 +192,9 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
             bounds=GainBounds.from_mapping(gain_bounds, GainBounds(gain_dim, **bounds_default)),
             fixed=FixedGains.from_mapping(fixed_gains, FixedGains(gain_dim, **fixed_default)),
             mode=gains,
+            rate_limit=GainRateLimit.from_mapping(
+                {} if gain_rate_limit == "default" else gain_rate_limit, gain_dim, DEFAULT_GAIN_RATE_LIMIT
+            ),
         )
         self.action_space = self.layout.space()
         self._ft_report = (
@@ -252,7 +271,7 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         self.arm.command(goal, self.layout.fixed.gains)
 
     def step(self, action: np.ndarray):
-        decoded = self.layout.decode(action)  # raises ValueError before anything changes
+        decoded = self.layout.decode(action, self.gains_in_force())  # raises ValueError before anything changes
         with single_threaded_blas():  # the law and the inertia floor solve 6x6 and 7x7 systems
             return self._step(decoded)
 

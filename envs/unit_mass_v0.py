@@ -147,6 +147,9 @@ part of the contact wrench.
 | fixed_gains              | K=300, damping_ratio=1, M=0.1             | held gains; missing keys keep these   |
 | gain_bounds              | K=(10, 3000), damping_ratio=(0.3, 2),     | decoding bounds; missing keys keep    |
 |                          | M=(0.1, 10)                               | these                                 |
+| gain_rate_limit          | None (no limit)                           | largest gain change per step, e.g.    |
+|                          |                                           | ``{"K": ln 2}``: K* at most doubles   |
+|                          |                                           | or halves (``GainRateLimit``)         |
 | control_freq             | 20.0                                      | policy rate, Hz                       |
 | physics_freq             | 500.0                                     | law rate, Hz; a multiple of the above |
 | horizon                  | 3.0                                       | time-observation scale, s             |
@@ -195,7 +198,14 @@ import numpy as np
 from impedance_gym.control import ImpedanceGains, JointTarget, ModelTerms, NonFiniteError, joint_impedance_torque
 from impedance_gym.control.trajectory import hermite_weights
 from impedance_gym.control.validation import as_array
-from impedance_gym.envs.action_space import GAIN_KEYS, ActionLayout, FixedGains, GainBounds, check_gains_mode
+from impedance_gym.envs.action_space import (
+    GAIN_KEYS,
+    ActionLayout,
+    FixedGains,
+    GainBounds,
+    GainRateLimit,
+    check_gains_mode,
+)
 
 VIRTUAL_RANGE = (-0.2, 0.8)
 """Limits of the virtual-trajectory goal q*, m."""
@@ -264,6 +274,7 @@ class UnitMassEnv(gym.Env):
         gains: str = "variable_kd",
         fixed_gains: Mapping[str, Any] | None = None,
         gain_bounds: Mapping[str, Any] | None = None,
+        gain_rate_limit: Mapping[str, Any] | None = None,
         control_freq: float = 20.0,
         physics_freq: float = 500.0,
         horizon: float = 3.0,
@@ -289,6 +300,7 @@ class UnitMassEnv(gym.Env):
             bounds=GainBounds.from_mapping(gain_bounds, DEFAULT_GAIN_BOUNDS),
             fixed=FixedGains.from_mapping(fixed_gains, DEFAULT_FIXED_GAINS),
             mode=check_gains_mode(gains),
+            rate_limit=GainRateLimit.from_mapping(gain_rate_limit, 1),
         )
         self.control_freq = _positive("control_freq", control_freq)
         self.physics_freq = _positive("physics_freq", physics_freq)
@@ -434,7 +446,7 @@ class UnitMassEnv(gym.Env):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         # Everything that can raise happens before any state changes.
         unit = self.layout.check(action)
-        values = self.layout.gain_values(unit)
+        values = self.layout.gain_values(unit, self._gain_values)  # rate-limited from the gains in force
         if all(np.array_equal(values[key], self._gain_values[key]) for key in GAIN_KEYS):
             gains, gain_obs = self._gains, self._gain_obs  # unchanged: skip rebuilding and re-validating
         else:

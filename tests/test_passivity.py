@@ -87,7 +87,9 @@ def test_admit_books_cost_and_scales_back_what_it_cannot_pay():
 
 
 def test_env_reports_tank_energy_and_limits_stiffening():
-    env = gym.make("impedance_gym/Reach-v0", passivity="tank", tank_capacity=0.05, gains="variable_k")
+    env = gym.make(  # no rate limit: the tank alone must refuse the stiffening
+        "impedance_gym/Reach-v0", passivity="tank", tank_capacity=0.05, gains="variable_k", gain_rate_limit=None
+    )
     env.reset(seed=0)
     layout = env.unwrapped.layout
     energies, stiffness = [], []

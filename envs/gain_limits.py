@@ -1,0 +1,173 @@
+"""Per-robot gain limits: the default bounds and rate limits, and the inertia floor they meet on each arm.
+
+``python -m impedance_gym.envs.gain_limits`` prints the tables of
+``docs/stability.md`` (measured, not typed in): for each robosuite arm that
+loads, the eigenvalue range of its own inertia at the start pose (Lambda in
+Cartesian space, M(q) in joint space) over a few seeded resets, and the M*
+floor ``ratio * lambda_max`` that :func:`~impedance_gym.control.stability.apply_inertia_floor`
+enforces for an isotropic M* (one value per block) with force feedback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from impedance_gym.control import operational_space_inertia
+from impedance_gym.control.stability import DEFAULT_INERTIA_FLOOR
+from impedance_gym.envs.action_space import DEFAULT_GAIN_RATE_LIMIT, GAIN_KEYS
+from impedance_gym.envs.robosuite_env import CARTESIAN_BOUNDS, CARTESIAN_FIXED, JOINT_BOUNDS, JOINT_FIXED
+
+ROBOTS: tuple[str, ...] = ("Panda", "Sawyer", "IIWA", "UR5e", "Kinova3")
+"""robosuite 1.5.2's single arms (all five load here)."""
+
+
+@dataclass(frozen=True)
+class InertiaRange:
+    """One robot's own inertia at the start pose, over the resets measured.
+
+    Attributes:
+        robot: robosuite name.
+        joints: arm joints n.
+        translation: (smallest, largest) eigenvalue of Lambda's translational block, kg.
+        rotation: (smallest, largest) eigenvalue of Lambda's rotational block, kg·m².
+        joint: (smallest, largest) eigenvalue of the joint-space M(q), kg·m².
+    """
+
+    robot: str
+    joints: int
+    translation: tuple[float, float]
+    rotation: tuple[float, float]
+    joint: tuple[float, float]
+
+    def floor(self, ratio: float = DEFAULT_INERTIA_FLOOR) -> dict[str, float]:
+        """The smallest isotropic M* the floor allows: ``ratio * lambda_max`` per block (kg, kg·m², kg·m²)."""
+        return {name: ratio * getattr(self, name)[1] for name in ("translation", "rotation", "joint")}
+
+
+def _span(values) -> tuple[float, float]:
+    return float(np.min(values)), float(np.max(values))
+
+
+def measure_inertia(robot: str, env_id: str = "impedance_gym/Reach-v0", seeds: Sequence[int] = (0, 1, 2)):
+    """:class:`InertiaRange` of ``robot`` at ``env_id``'s start pose after a reset with each seed."""
+    import gymnasium as gym
+
+    import impedance_gym  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id, robot=robot)
+    try:
+        arm = env.unwrapped.arm
+        trans, rot, joint = [], [], []
+        for seed in seeds:
+            env.reset(seed=seed)
+            terms, kinematics = arm.dynamics.compute(arm.data.qpos[arm.qpos_ids], arm.data.qvel[arm.dof_ids])
+            lam = operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
+            trans.append(np.linalg.eigvalsh(lam[:3, :3]))
+            rot.append(np.linalg.eigvalsh(lam[3:, 3:]))
+            joint.append(np.linalg.eigvalsh(terms.mass_matrix))
+        return InertiaRange(robot, arm.n, _span(trans), _span(rot), _span(joint))
+    finally:
+        env.close()
+
+
+def loop_decay_per_step(K: float, damping_ratio: float, M: float, control_freq: float = 20.0) -> float:
+    """``2 zeta omega T``: the log-factor by which the designed loop's free energy decays over one policy step
+    (``omega = sqrt(K*/M*)``, ``T = 1 / control_freq``); a per-step gain rate limit below it cannot
+    out-pump the damper (``docs/stability.md``)."""
+    return 2.0 * damping_ratio * math.sqrt(K / M) / control_freq
+
+
+def _pair(low, high, i: int) -> str:
+    lo, hi = np.broadcast_to(low, (6,))[i], np.broadcast_to(high, (6,))[i]
+    return f"{lo:g} to {hi:g}"
+
+
+def defaults_table() -> str:
+    """Markdown: the default bounds, fixed gains and rate limits (the same for every robot)."""
+    rate = DEFAULT_GAIN_RATE_LIMIT
+    rows = ["| gain | block | bounds | fixed | rate limit per policy step |", "|---|---|---|---|---|"]
+    units = {"K": ("N/m", "N·m/rad", "N·m/rad"), "damping_ratio": ("-", "-", "-"), "M": ("kg", "kg·m²", "kg·m²")}
+    for key in GAIN_KEYS:
+        low, high = CARTESIAN_BOUNDS[key]
+        limit = (
+            f"factor {math.exp(rate[key]):g} up or down (ln-change at most {rate[key]:.4g})"
+            if key != "damping_ratio"
+            else (f"+/- {rate[key]:g}")
+        )
+        for i, block in ((0, "Cartesian translation"), (3, "Cartesian rotation")):
+            fixed = np.broadcast_to(CARTESIAN_FIXED[key], (6,))[i]
+            unit = units[key][0 if i == 0 else 1]
+            rows.append(f"| {key} | {block} | {_pair(low, high, i)} {unit} | {fixed:g} | {limit} |")
+        jl, jh = JOINT_BOUNDS[key]
+        rows.append(f"| {key} | joint | {jl:g} to {jh:g} {units[key][2]} | {JOINT_FIXED[key]:g} | {limit} |")
+    return "\n".join(rows)
+
+
+def robot_table(ranges: Sequence[InertiaRange], ratio: float = DEFAULT_INERTIA_FLOOR) -> str:
+    """Markdown: per robot, Lambda's and M(q)'s eigenvalue ranges and the M* floor beside the M* bounds."""
+    m_high_t = np.broadcast_to(CARTESIAN_BOUNDS["M"][1], (6,))
+    m_high_j = JOINT_BOUNDS["M"][1]
+    rows = [
+        "| robot | n | Λ translation (kg) | M* floor translation (kg) | Λ rotation (kg·m²) | "
+        "M* floor rotation (kg·m²) | M(q) joint (kg·m²) | M* floor joint (kg·m²) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in ranges:
+        floor = r.floor(ratio)
+        cells = [r.robot, str(r.joints)]
+        for name, high in (("translation", m_high_t[0]), ("rotation", m_high_t[3]), ("joint", m_high_j)):
+            lo, hi = getattr(r, name)
+            flag = " (> M* high)" if floor[name] > high else ""
+            cells += [f"{lo:.3g} to {hi:.3g}", f"{floor[name]:.3g}{flag}"]
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def decay_table(control_freq: float = 20.0) -> str:
+    """Markdown: ``2 zeta omega T`` at the default fixed gains and at the bounds' softest corner, beside the
+    default rate limit."""
+    rows = ["| space, block | at the fixed gains | softest corner (K* low, zeta low, M* high) | default ln-rate |",
+            "|---|---|---|---|"]  # fmt: skip
+    rate = max(DEFAULT_GAIN_RATE_LIMIT["K"], DEFAULT_GAIN_RATE_LIMIT["M"])
+    cases = [
+        ("Cartesian translation", CARTESIAN_FIXED, CARTESIAN_BOUNDS, 0),
+        ("Cartesian rotation", CARTESIAN_FIXED, CARTESIAN_BOUNDS, 3),
+        ("joint", JOINT_FIXED, JOINT_BOUNDS, 0),
+    ]
+    for name, fixed, bounds, i in cases:
+
+        def at(value, i=i):
+            return float(np.broadcast_to(value, (6,))[i])
+
+        nominal = loop_decay_per_step(at(fixed["K"]), at(fixed["damping_ratio"]), at(fixed["M"]), control_freq)
+        soft = loop_decay_per_step(at(bounds["K"][0]), at(bounds["damping_ratio"][0]), at(bounds["M"][1]), control_freq)
+        rows.append(f"| {name} | {nominal:.3g} | {soft:.3g} | {rate:.3g} |")
+    return "\n".join(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m impedance_gym.envs.gain_limits", description=__doc__)
+    parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
+    parser.add_argument("--env", default="impedance_gym/Reach-v0", help="env whose start pose is measured")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    args = parser.parse_args(argv)
+    ranges = []
+    for robot in args.robots:
+        try:
+            ranges.append(measure_inertia(robot, args.env, args.seeds))
+        except Exception as error:  # a robot robosuite cannot build here is reported, not fatal
+            print(f"{robot}: does not load ({type(error).__name__}: {error})")
+    print(defaults_table(), end="\n\n")
+    print(f"Start pose of {args.env}, seeds {args.seeds}, inertia floor ratio {DEFAULT_INERTIA_FLOOR}:\n")
+    print(robot_table(ranges), end="\n\n")
+    print(decay_table())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
