@@ -7,6 +7,7 @@
 """
 
 from impedance_gym.policies.agent import Agent, AgentNotFoundError, load, pretrained
+from impedance_gym.policies.artifacts import AgentSpec, MissingCheckpointError
 from impedance_gym.policies.fixed_gains import FixedGainsPolicy, FixedGainsWrapper, gain_overrides
 from impedance_gym.policies.rollout import EpisodeStats, run_episodes
 from impedance_gym.policies.scripted import (
@@ -15,12 +16,12 @@ from impedance_gym.policies.scripted import (
     ScriptedPolicy,
     scripted_policy,
 )
-from impedance_gym.train.exceptions import MissingCheckpointError
 
 __all__ = [
     "SCRIPTED_POLICIES",
     "Agent",
     "AgentNotFoundError",
+    "AgentSpec",
     "EpisodeStats",
     "FixedGainsPolicy",
     "FixedGainsWrapper",

@@ -2,7 +2,7 @@
 
 :func:`load` takes either the name of a shipped agent (:func:`pretrained`
 lists them; each is a folder ``policies/pretrained/<name>/`` written by
-:func:`impedance_gym.train.export.export_run`) or the path of such a folder,
+``impedance-gym train --export``) or the path of such a folder,
 or the path of a run directory written by ``impedance-gym train`` (then
 ``snapshot`` picks its ``best``, ``final`` or latest ``checkpoints`` model).
 """
@@ -17,7 +17,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.train.exceptions import MissingCheckpointError
+from impedance_gym.policies.artifacts import (
+    AgentSpec,
+    MissingCheckpointError,
+    algo_class,
+    env_wrappers,
+    make_wrapped_env,
+    pretrained_root,
+    read_snapshot,
+)
 
 SNAPSHOT_DIRS = {"best": "best", "final": "final", "last": "checkpoints"}
 """``snapshot`` argument of :func:`load` for a run directory -> its folder."""
@@ -27,15 +35,9 @@ class AgentNotFoundError(MissingCheckpointError):
     """Neither a shipped agent of that name nor a folder at that path exists."""
 
 
-def _pretrained_root() -> Path:
-    from impedance_gym.train.export import pretrained_root
-
-    return pretrained_root()
-
-
 def pretrained() -> list[str]:
     """Names of the shipped trained agents (folders of ``policies/pretrained/`` holding a ``model.zip``), sorted."""
-    root = _pretrained_root()
+    root = pretrained_root()
     if not root.is_dir():
         return []
     return sorted(path.name for path in root.iterdir() if (path / "model.zip").is_file())
@@ -46,12 +48,12 @@ class Agent:
 
     Attributes:
         model: the stable-baselines3 algorithm (PPO, SAC or TD3), on the CPU.
-        config: the run's :class:`~impedance_gym.train.config.TrainConfig`.
+        config: what the agent's ``config.yaml`` records (:class:`~impedance_gym.policies.artifacts.AgentSpec`).
         path: the model file loaded.
         normalizer: the saved VecNormalize (observation statistics), or None.
     """
 
-    def __init__(self, model: Any, config: Any, path: Path, normalizer: Any | None = None) -> None:
+    def __init__(self, model: Any, config: AgentSpec, path: Path, normalizer: Any | None = None) -> None:
         self.model = model
         self.config = config
         self.path = path
@@ -84,10 +86,8 @@ class Agent:
 
     def make_env(self, **overrides: Any) -> gym.Env:
         """A new env with the agent's id, keyword arguments and wrappers (``overrides`` update the kwargs)."""
-        from impedance_gym.train.algos import env_wrappers
-        from impedance_gym.train.envs import make_env
-
-        return make_env(self.env_id, {**self.config.env_kwargs, **overrides}, env_wrappers(self.config.hyperparams))
+        kwargs = {**self.config.env_kwargs, **overrides}
+        return make_wrapped_env(self.env_id, kwargs, env_wrappers(self.config.hyperparams))
 
     def __repr__(self) -> str:
         return f"Agent({self.config.algo} on {self.env_id}, gains={self.config.gains!r}, path={str(self.path)!r})"
@@ -95,11 +95,9 @@ class Agent:
 
 def _resolve(name_or_path: str | Path, snapshot: str) -> tuple[Path, Path, Path | None]:
     """(config file, model file, normalisation file or None) of an agent folder or a run directory."""
-    from impedance_gym.train.callbacks import read_snapshot
-
     names = pretrained()
     if isinstance(name_or_path, str) and name_or_path in names:
-        folder = _pretrained_root() / name_or_path
+        folder = pretrained_root() / name_or_path
     else:
         folder = Path(name_or_path)
         if not folder.is_dir():
@@ -107,8 +105,6 @@ def _resolve(name_or_path: str | Path, snapshot: str) -> tuple[Path, Path, Path 
                 f"no shipped agent named {str(name_or_path)!r} (shipped: {names}) and no folder", folder
             )
     config = folder / "config.yaml"
-    if not config.is_file():
-        raise MissingCheckpointError("not an agent or run folder (no config.yaml)", config)
     if (folder / "model.zip").is_file() or not any((folder / d).is_dir() for d in SNAPSHOT_DIRS.values()):
         normalizer = folder / "vecnormalize.pkl"
         return config, folder / "model.zip", normalizer if normalizer.is_file() else None
@@ -141,15 +137,12 @@ def load(
         AgentNotFoundError: no such shipped agent and no such folder (a FileNotFoundError; the path is in the message).
         MissingCheckpointError: the folder lacks ``config.yaml``, the snapshot or its model file (a FileNotFoundError).
     """
-    from impedance_gym.train.algos import algo_class
-    from impedance_gym.train.config import read_config
-
     config_path, model_path, normalizer_path = _resolve(name_or_path, snapshot)
+    config = AgentSpec.read(config_path)
     if not model_path.is_file():
         raise MissingCheckpointError("missing model file", model_path)
     if normalizer_path is not None and not normalizer_path.is_file():
         raise MissingCheckpointError("missing normalisation file", normalizer_path)
-    config = read_config(config_path)
     model = algo_class(config.algo).load(model_path, device=device, custom_objects=dict(custom_objects or {}))
     normalizer = None
     if normalizer_path is not None:

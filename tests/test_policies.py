@@ -209,7 +209,7 @@ def test_pretrained_lists_agent_folders(monkeypatch, tmp_path, run_dir):
     from impedance_gym.train.export import export_run
 
     assert isinstance(policies.pretrained(), list)
-    monkeypatch.setattr("impedance_gym.policies.agent._pretrained_root", lambda: tmp_path)
+    monkeypatch.setattr("impedance_gym.policies.agent.pretrained_root", lambda: tmp_path)
     assert policies.pretrained() == []
     export_run(run_dir, "unit-mass-ppo", dest_root=tmp_path)
     (tmp_path / "not-an-agent").mkdir()

@@ -17,8 +17,9 @@ import yaml
 
 import impedance_gym.policies as policies
 from impedance_gym.envs import ENVIRONMENTS
+from impedance_gym.policies.artifacts import algo_class, env_wrappers
 from impedance_gym.train import config as config_module
-from impedance_gym.train.algos import algo_class, algo_kwargs, env_wrappers, normalize_kwargs
+from impedance_gym.train.algos import algo_kwargs, normalize_kwargs
 from impedance_gym.train.config import ALGOS, RunSettings, read_config, read_hyperparams_file, resolve_config
 from impedance_gym.train.exceptions import (
     ConfigMismatchError,

@@ -28,7 +28,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import impedance_gym  # noqa: F401  (registers the ids)
 from impedance_gym.envs import ENVIRONMENTS
 from impedance_gym.envs.unit_mass_v0 import DIVERGED_VELOCITY
-from impedance_gym.train.callbacks import read_snapshot
+from impedance_gym.policies.artifacts import read_snapshot
 from impedance_gym.train.config import resolve_config
 from impedance_gym.train.run import train
 

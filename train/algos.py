@@ -20,37 +20,17 @@ key                        meaning
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from impedance_gym.policies.artifacts import import_object
 from impedance_gym.train.exceptions import InvalidHyperparamsError
 
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
 RUN_KEYS = frozenset({"n_timesteps", "n_envs", "normalize", "env_kwargs", "env_wrapper", "noise_type", "noise_std"})
-
-WrapperSpec = tuple[Callable[..., gym.Env], dict[str, Any]]
-
-
-def algo_class(algo: str) -> type:
-    """The stable-baselines3 class of ``algo`` (``"ppo"``, ``"sac"``, ``"td3"``)."""
-    import stable_baselines3
-
-    return {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC, "td3": stable_baselines3.TD3}[algo]
-
-
-def import_object(path: str) -> Any:
-    """``"package.module.Name"`` -> the object (also accepts ``"package.module:Name"``)."""
-    module, _, name = path.replace(":", ".").rpartition(".")
-    if not module:
-        raise InvalidHyperparamsError(f"expected a dotted path 'module.Name', got {path!r}")
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError) as error:
-        raise InvalidHyperparamsError(f"cannot import {path!r}: {error}") from error
 
 
 def _evaluate_dict(key: str, value: Any) -> dict[str, Any]:
@@ -78,26 +58,6 @@ def normalize_kwargs(hyperparams: Mapping[str, Any]) -> dict[str, Any] | None:
     if "gamma" in hyperparams:
         kwargs["gamma"] = float(hyperparams["gamma"])
     return kwargs
-
-
-def env_wrappers(hyperparams: Mapping[str, Any]) -> list[WrapperSpec]:
-    """The ``env_wrapper`` entry as ``[(callable, kwargs), ...]``, innermost first."""
-    spec = hyperparams.get("env_wrapper")
-    if spec is None:
-        return []
-    items = spec if isinstance(spec, list) else [spec]
-    wrappers: list[WrapperSpec] = []
-    for item in items:
-        if isinstance(item, str):
-            wrappers.append((import_object(item), {}))
-        elif isinstance(item, dict) and len(item) == 1:
-            ((name, kwargs),) = item.items()
-            wrappers.append((import_object(name), dict(kwargs or {})))
-        else:
-            raise InvalidHyperparamsError(
-                f"env_wrapper entries must be 'module.Class' or {{'module.Class': kwargs}}, got {item!r}"
-            )
-    return wrappers
 
 
 def _schedule(key: str, value: Any) -> Any:

@@ -22,8 +22,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 
-SNAPSHOT_FILE = "snapshot.json"
-"""Pointer of a snapshot folder (checkpoints/, best/, final/): ``{"timesteps", "files", ...}``, written last."""
+from impedance_gym.policies.artifacts import SNAPSHOT_FILE, read_snapshot
 
 
 def _replace_into(tmp: Path, path: Path) -> None:
@@ -75,14 +74,6 @@ def prune_snapshots(directory: Path, keep: int) -> None:
         for path in directory.glob(f"{stem}_*"):
             if path.name not in current:
                 path.unlink(missing_ok=True)
-
-
-def read_snapshot(directory: Path) -> dict[str, Any] | None:
-    """The pointer ``{"timesteps": int, "files": {kind: name}, ...}`` of ``directory``, or None if there is none."""
-    path = Path(directory) / SNAPSHOT_FILE
-    if not path.is_file():
-        return None
-    return json.loads(path.read_text(encoding="utf-8"))
 
 
 class CheckpointCallback(BaseCallback):

@@ -254,7 +254,7 @@ def _export(args: argparse.Namespace) -> int:
 
 def run_train_command(args: argparse.Namespace) -> int:
     """Run ``impedance-gym train``; bad input prints ``impedance-gym train: error: ...`` and returns 2."""
-    from impedance_gym.train.exceptions import TrainingError
+    from impedance_gym.train.exceptions import AgentArtifactError, TrainingError
 
     many = args.seeds is not None or (args.gains is not None and len(args.gains) > 1)
     try:
@@ -263,5 +263,5 @@ def run_train_command(args: argparse.Namespace) -> int:
         if not args.resume and (args.env is None or args.algo is None):
             return _fail("--env and --algo are required (unless --resume or --export)")
         return _launch(args) if many else _single(args)
-    except (TrainingError, FileExistsError) as error:
+    except (TrainingError, AgentArtifactError, FileExistsError) as error:
         return _fail(str(error))

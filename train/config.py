@@ -30,6 +30,7 @@ import yaml
 
 from impedance_gym.envs import ENVIRONMENTS
 from impedance_gym.envs.action_space import GAINS_MODES
+from impedance_gym.policies.artifacts import ALGOS
 from impedance_gym.train.exceptions import (
     GainsModeError,
     HyperparamsNotFoundError,
@@ -37,9 +38,6 @@ from impedance_gym.train.exceptions import (
     UnknownAlgoError,
     UnknownEnvError,
 )
-
-ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
-"""Algorithms ``impedance-gym train`` supports (stable-baselines3 classes of the same name)."""
 
 HYPERPARAMS_DIR = "hyperparams"
 """Folder of the hyperparameter YAMLs inside the ``impedance_gym.train`` package."""

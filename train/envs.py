@@ -9,7 +9,8 @@ from typing import Any
 
 import gymnasium as gym
 
-from impedance_gym.train.algos import WrapperSpec, env_wrappers, normalize_kwargs
+from impedance_gym.policies.artifacts import WrapperSpec, env_wrappers, make_wrapped_env
+from impedance_gym.train.algos import normalize_kwargs
 from impedance_gym.train.config import TrainConfig
 
 MONITOR_KEYWORDS = ("is_success",)
@@ -27,9 +28,7 @@ def make_env(
     The Monitor writes ``monitor_file`` + ``.monitor.csv``, appending if it exists, so a resumed run keeps its
     history (SB3 writes no header when appending).
     """
-    env = gym.make(env_id, **dict(env_kwargs))
-    for wrapper, kwargs in wrappers:
-        env = wrapper(env, **kwargs)
+    env = make_wrapped_env(env_id, env_kwargs, wrappers)
     if monitor_file is not None:
         from stable_baselines3.common.monitor import Monitor
 

@@ -1,4 +1,8 @@
-"""Typed errors of training, launching and loading agents (messages are asserted by the tests)."""
+"""Typed errors of training and launching (messages are asserted by the tests).
+
+The errors about an agent's files (:class:`MissingCheckpointError`, :class:`InvalidHyperparamsError`) are
+:mod:`impedance_gym.policies.artifacts`' own, re-exported here.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,20 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from impedance_gym.control.exceptions import ImpedanceGymError
+from impedance_gym.policies.artifacts import AgentArtifactError, InvalidHyperparamsError, MissingCheckpointError
+
+__all__ = [
+    "AgentArtifactError",
+    "ConfigMismatchError",
+    "GainsModeError",
+    "HyperparamsNotFoundError",
+    "InvalidHyperparamsError",
+    "MissingCheckpointError",
+    "RunExistsError",
+    "TrainingError",
+    "UnknownAlgoError",
+    "UnknownEnvError",
+]
 
 
 class TrainingError(ImpedanceGymError):
@@ -38,18 +56,6 @@ class HyperparamsNotFoundError(TrainingError, FileNotFoundError):
     def __init__(self, env_id: str, algo: str, path: Path | str) -> None:
         self.env_id, self.algo, self.path = env_id, algo, str(path)
         super().__init__(f"no hyperparameters for {algo} on {env_id}: looked for {self.path}")
-
-
-class InvalidHyperparamsError(TrainingError, ValueError):
-    """A hyperparameter file or override cannot be used (unknown key, wrong type, unsupported rl-zoo feature)."""
-
-
-class MissingCheckpointError(TrainingError, FileNotFoundError):
-    """A checkpoint or saved agent that should be on disk is not there."""
-
-    def __init__(self, what: str, path: Path | str) -> None:
-        self.path = str(path)
-        super().__init__(f"{what}: {self.path} does not exist")
 
 
 class RunExistsError(TrainingError, FileExistsError):

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from impedance_gym.train.callbacks import read_snapshot
+from impedance_gym.policies.artifacts import pretrained_root, read_snapshot
 from impedance_gym.train.config import read_config
 from impedance_gym.train.exceptions import MissingCheckpointError, TrainingError
 from impedance_gym.train.run import RunLayout
@@ -34,13 +34,6 @@ AGENT_META = "agent.json"
 CURVE_FILE = "learning_curve.png"
 SNAPSHOTS = ("best", "final")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-
-
-def pretrained_root() -> Path:
-    """The ``pretrained/`` folder of the ``impedance_gym.policies`` package."""
-    from importlib import resources
-
-    return Path(str(resources.files("impedance_gym.policies").joinpath("pretrained")))
 
 
 def _monitor_curve(monitor_dir: Path) -> tuple[np.ndarray, np.ndarray] | None:

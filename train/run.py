@@ -28,12 +28,12 @@ import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from impedance_gym.train.algos import algo_class, algo_kwargs
+from impedance_gym.policies.artifacts import algo_class, read_snapshot
+from impedance_gym.train.algos import algo_kwargs
 from impedance_gym.train.callbacks import (
     CheckpointCallback,
     EvaluationCallback,
     prune_snapshots,
-    read_snapshot,
     save_snapshot,
     write_json,
 )
