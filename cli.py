@@ -49,13 +49,31 @@ def _sweep_problem(args: argparse.Namespace) -> str:
     return ""
 
 
+def _guard_problem(args: argparse.Namespace) -> str:
+    """Why --guard cannot run on --env ("" when it can, or without --guard)."""
+    if not args.guard:
+        return ""
+    from impedance_gym.eval.guard import guard_problem
+
+    return guard_problem(args.env)
+
+
+def _add_guard_argument(evaluation: argparse.ArgumentParser) -> None:
+    evaluation.add_argument(
+        "--guard",
+        action="store_true",
+        help="also run every configuration with the passivity guard (passivity='tank', '<label> +tank') and "
+        "compare success, peak force and energy guard on against off",
+    )
+
+
 def _eval(args: argparse.Namespace) -> int:
     from impedance_gym.eval.report import run_eval
 
     if not args.agents and not args.baseline:
         print("impedance-gym eval: give --agents and/or --baseline", file=sys.stderr)
         return 2
-    problem = _sweep_problem(args)
+    problem = _sweep_problem(args) or _guard_problem(args)
     if problem:
         print(f"impedance-gym eval: {problem}", file=sys.stderr)
         return 2
@@ -79,11 +97,14 @@ def _eval(args: argparse.Namespace) -> int:
         sweeps=args.sweep,
         sweep_episodes=args.sweep_episodes,
         video=args.video,
+        guard=args.guard,
     )
     for verdict in results["verdicts"]:
         print("-", verdict["sentence"].replace("**", ""))
     for sentence in results.get("robustness", {}).get("verdicts", []):
         print("- robustness:", sentence.replace("**", ""))
+    if "guard" in results:
+        print("- passivity guard:", results["guard"]["summary"])
     print(f"report: {args.out}/report.md, {args.out}/report.html")
     return 0
 
@@ -108,6 +129,10 @@ episodes of each seed: model_error (pinocchio model, masses x0.8, x1, x1.2; fric
 error 0-10 mm). NAME=TOKEN,TOKEN picks sizes (e.g. ft_noise=0,2). Writes robustness.csv, robustness.json,
 robustness_<sweep>.png and a Robustness section. --video N renders each configuration's first N episodes to
 videos/*.mp4 (offscreen; needs imageio-ffmpeg, the eval extra).
+
+Passivity guard (--guard): every configuration again with passivity='tank' (the energy tank, labelled
+'<label> +tank'; arm envs only) on the same episodes, and a "Passivity guard" section: success, peak force
+and energy guard on against off, with 95 % CIs and the tank's energy.
 
 Statistics: mean with a 95 % bootstrap CI per metric (n beside it), rliable IQM and probability of
 improvement of the first learned-gain agent; a metric is won significantly when the winner's CI overlaps
@@ -229,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--grid-metric", default="return", help="metric the grid search maximises or minimises")
     evaluation.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default: %(default)s)")
     _add_robustness_arguments(evaluation)
+    _add_guard_argument(evaluation)
     evaluation.add_argument("--out", default="runs/eval", help="run directory (default: %(default)s)")
     evaluation.set_defaults(handler=_eval)
     return parser

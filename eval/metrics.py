@@ -58,6 +58,7 @@ class EpisodeRecord:
         power: (T,) |tau_cmd · qd|, W (None: energy is NaN).
         force_error: (T,) normal force minus its target, N (Wipe-v0; None elsewhere).
         in_contact: (T,) bool, where force_error counts (None: ``force > CONTACT_THRESHOLD``).
+        extras: further per-step arrays: ``tank_energy`` (T,), J, when the env reports it (``passivity="tank"``).
     """
 
     dt: float
@@ -136,6 +137,7 @@ def record_from_infos(
         power=None if power is None else np.array(power),
         force_error=np.array([info["force_error"] for info in infos]) if has_error else None,
         in_contact=np.array([bool(info["in_contact"]) for info in infos]) if "in_contact" in first else None,
+        extras={"tank_energy": np.array([info["tank_energy"] for info in infos])} if "tank_energy" in first else {},
     )
 
 

@@ -10,6 +10,8 @@ A run directory holds:
   of improvement, verdicts and first-episode profiles;
 * ``bars.png``, ``profiles.png``, ``stiffness_vs_contact.png``;
 * ``report.md`` and ``report.html``: the tables and who wins each metric;
+* with ``--guard``: each configuration also with ``passivity="tank"`` ("<label> +tank") and a "Passivity
+  guard" section (:mod:`impedance_gym.eval.guard`);
 * with ``--sweep``: ``robustness.csv``, ``robustness.json``, ``robustness_<sweep>.png`` and a "Robustness"
   section (:mod:`impedance_gym.eval.robustness`); with ``--video N``: ``videos/*.mp4``
   (:mod:`impedance_gym.eval.video`).
@@ -281,21 +283,29 @@ def run_eval(
     sweeps: list[str] = (),
     sweep_episodes: int = 10,
     video: int = 0,
+    guard: bool = False,
 ) -> dict[str, Any]:
     """Evaluate, then write the run directory ``out`` (see the module docstring); returns results.json's content.
 
     ``sweeps`` (names or ``NAME=TOKEN,...``, :mod:`impedance_gym.eval.robustness`) re-run the configurations over
     ``sweep_episodes`` episodes per seed at each size; ``video`` > 0 renders each configuration's first episodes.
+    ``guard`` also runs every configuration with ``passivity="tank"`` (:mod:`impedance_gym.eval.guard`).
     """
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     chosen_sweeps = _check_extras(env_id, sweeps, sweep_episodes, video)
+    if guard:
+        from impedance_gym.eval import guard as passivity_guard
+
+        passivity_guard.check_guard(env_id)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.time()
     configs, base_kwargs, notes = build_configurations(
         env_id, agents, baseline, levels, grid, grid_seeds, grid_episodes, grid_metric, eval_seeds=seeds
     )
+    if guard:
+        configs = configs + passivity_guard.guard_configurations(configs)
     table, records = evaluate(configs, seeds, episodes)
     labels = [c.label for c in configs]
     gains_of = {c.label: c.gains for c in configs}
@@ -334,6 +344,8 @@ def run_eval(
     }
     extra_blocks = _robustness_and_videos(out, configs, chosen_sweeps, seeds, episodes, sweep_episodes, video,
                                           reps, results)  # fmt: skip
+    if guard:
+        extra_blocks = passivity_guard.guard_section(table, records, configs, reps, results) + extra_blocks
     (out / "results.json").write_text(json.dumps(_json_safe(results), indent=1, default=str))
     markdown, page = render(report_blocks(settings, configs, summary, improvement, reference, found) + extra_blocks)
     (out / "report.md").write_text(markdown)
