@@ -3,12 +3,14 @@
 * :func:`load` and :func:`pretrained`: trained agents (shipped, or any run directory).
 * :func:`scripted_policy`: the scripted virtual-trajectory baseline of a task.
 * :class:`FixedGainsWrapper` / :class:`FixedGainsPolicy`: an agent's gain outputs replaced by constants.
+* :class:`ResidualWrapper`: an agent that corrects a scripted baseline's trajectory and sets the gains.
 * :func:`run_episodes`: returns, lengths and successes of a policy on one env.
 """
 
 from impedance_gym.policies.agent import Agent, AgentNotFoundError, load, pretrained
 from impedance_gym.policies.artifacts import AgentSpec, MissingCheckpointError
 from impedance_gym.policies.fixed_gains import FixedGainsPolicy, FixedGainsWrapper, gain_overrides
+from impedance_gym.policies.residual import ResidualWrapper
 from impedance_gym.policies.rollout import EpisodeStats, run_episodes
 from impedance_gym.policies.scripted import (
     SCRIPTED_POLICIES,
@@ -27,6 +29,7 @@ __all__ = [
     "FixedGainsWrapper",
     "MissingCheckpointError",
     "NoScriptedPolicyError",
+    "ResidualWrapper",
     "ScriptedPolicy",
     "gain_overrides",
     "load",

@@ -28,6 +28,9 @@ SCRIPTED_POLICIES: Mapping[str, str] = MappingProxyType(
     {
         "impedance_gym/UnitMass-v0": "impedance_gym.policies.scripted:UnitMassApproachPress",
         "impedance_gym/Reach-v0": "impedance_gym.policies.scripted:ReachPathFollower",
+        "impedance_gym/Wipe-v0": "impedance_gym.policies.scripted:WipeSweep",
+        "impedance_gym/Door-v0": "impedance_gym.policies.scripted:DoorHookAndPull",
+        "impedance_gym/PegInHole-v0": "impedance_gym.policies.scripted:PegAlignAndDescend",
     }
 )
 """Scripted baseline of each env id (add a row per task)."""
@@ -114,6 +117,50 @@ class ReachPathFollower(ScriptedPolicy):
         increment = (point - env.arm.target.position) / env.trajectory_scale[0]
         trajectory = np.concatenate((np.clip(increment, -1.0, 1.0), np.zeros(3)))
         return self.layout.encode(trajectory=trajectory)
+
+
+class DoorHookAndPull(ScriptedPolicy):
+    """Door-v0: hook the handle from above and pull along the door's arc
+    (:func:`impedance_gym.envs.door_v0.scripted_action`, at the env's fixed gains)."""
+
+    def action(self) -> np.ndarray:
+        from impedance_gym.envs.door_v0 import scripted_action
+
+        return scripted_action(self.env)
+
+
+class WipeSweep(ScriptedPolicy):
+    """Wipe-v0: land flat, press ``force`` through the spring, sweep toward the nearest unwiped marker
+    (:class:`impedance_gym.envs.wipe_v0.ScriptedWiper`; ``kwargs`` go to it)."""
+
+    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
+        from impedance_gym.envs.wipe_v0 import ScriptedWiper
+
+        super().__init__(env)
+        self.wiper = ScriptedWiper(**kwargs)
+
+    def action(self) -> np.ndarray:
+        return self.wiper(self.env)
+
+
+class PegAlignAndDescend(ScriptedPolicy):
+    """PegInHole-v0: align over the *observed* hole, then descend under impedance
+    (:class:`impedance_gym.envs.peg_in_hole_v0.ScriptedInsertion`, which reads only the observation;
+    ``kwargs`` go to it). Its gain slices, if any, sit at the middle of the bounds (unit value 0)."""
+
+    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
+        from impedance_gym.envs.peg_in_hole_v0 import ScriptedInsertion
+
+        super().__init__(env)
+        self.insertion = ScriptedInsertion(env, **kwargs)
+
+    def reset(self) -> None:
+        self.insertion.reset()
+
+    def predict(
+        self, obs: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, None]:
+        return self.insertion(obs).astype(np.float32), None
 
 
 def scripted_policy(env: gym.Env, **kwargs: Any) -> ScriptedPolicy:
