@@ -21,6 +21,7 @@ dynamically consistent null-space posture term.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -95,6 +96,7 @@ def joint_impedance_acceleration(
     target: JointTarget,
     gains: ImpedanceGains,
     tau_ext: np.ndarray,
+    check_shapes: bool = True,
 ) -> np.ndarray:
     """Servo portion in joint space (seed Eq. 4).
 
@@ -103,22 +105,25 @@ def joint_impedance_acceleration(
         target: the virtual trajectory sample (q*, qd*, qdd*).
         gains: M*, B*, K*, each (n, n).
         tau_ext: fed-back external torque the robot exerts on the environment, shape (n,), N·m.
+        check_shapes: False skips the shape checks, for a caller that checks them once per policy step.
 
     Returns:
         qdd_cmd, shape (n,), rad/s².
     """
-    n = q.shape[0]
-    for name, value in (
-        ("qd", qd),
-        ("target.position", target.position),
-        ("target.velocity", target.velocity),
-        ("target.acceleration", target.acceleration),
-        ("tau_ext", tau_ext),
-    ):
-        check_shape(name, value, (n,))
-    _check_gains(gains, n)
-    restoring = gains.damping @ (qd - target.velocity) + gains.stiffness @ (q - target.position) + tau_ext
-    return target.acceleration - gains.inertia_inv @ restoring
+    if check_shapes:
+        n = q.shape[0]
+        for name, value in (
+            ("qd", qd),
+            ("target.position", target.position),
+            ("target.velocity", target.velocity),
+            ("target.acceleration", target.acceleration),
+            ("tau_ext", tau_ext),
+        ):
+            check_shape(name, value, (n,))
+        _check_gains(gains, n)
+    # ndarray.dot rather than @: a third of the call overhead on these small arrays (the law runs at 500 Hz).
+    restoring = gains.damping.dot(qd - target.velocity) + gains.stiffness.dot(q - target.position) + tau_ext
+    return target.acceleration - gains.inertia_inv.dot(restoring)
 
 
 def joint_impedance_torque(
@@ -128,6 +133,7 @@ def joint_impedance_torque(
     gains: ImpedanceGains,
     model: ModelTerms,
     tau_ext: np.ndarray,
+    check_shapes: bool = True,
 ) -> np.ndarray:
     """The full joint-space law ``tau = M^ qdd_cmd + C^ + H^ + G^ + tau_ext^`` (seed Eq. 2 and 4).
 
@@ -137,6 +143,8 @@ def joint_impedance_torque(
         gains: designed M*, B*, K*, each (n, n).
         model: model terms evaluated at (q, qd).
         tau_ext: external-torque feedback, shape (n,), N·m (robot on environment).
+        check_shapes: False skips the shape checks, for a caller that checks them once per policy
+            step (non-finite inputs are caught either way).
 
     Returns:
         tau_cmd, shape (n,), N·m.
@@ -145,11 +153,12 @@ def joint_impedance_torque(
         ShapeError: an input has the wrong shape.
         NonFiniteError: an input holds NaN or inf.
     """
-    _check_model(model, q.shape[0])
-    qdd_cmd = joint_impedance_acceleration(q, qd, target, gains, tau_ext)
-    tau = model.mass_matrix @ qdd_cmd + model.bias + model.friction + tau_ext
+    if check_shapes:
+        _check_model(model, q.shape[0])
+    qdd_cmd = joint_impedance_acceleration(q, qd, target, gains, tau_ext, check_shapes)
+    tau = model.mass_matrix.dot(qdd_cmd) + model.bias + model.friction + tau_ext
     # NaN and inf propagate, so one check of the output catches every bad input.
-    if not np.isfinite(tau).all():
+    if not _all_finite(tau):
         _raise_non_finite({"q": q, "qd": qd, "target": tuple(target), "tau_ext": tau_ext, "model": tuple(model)})
     return tau
 
@@ -168,7 +177,7 @@ def operational_space_inertia(mass_matrix: np.ndarray, jacobian: np.ndarray) -> 
     Near a singularity ``J inv(M) J^T`` loses rank; the pseudo-inverse then
     keeps the law finite (the singular direction gets no task inertia).
     """
-    lambda_inv = jacobian @ np.linalg.solve(mass_matrix, jacobian.T)
+    lambda_inv = jacobian.dot(np.linalg.solve(mass_matrix, jacobian.T))
     try:
         return np.linalg.inv(lambda_inv)
     except np.linalg.LinAlgError:
@@ -176,8 +185,14 @@ def operational_space_inertia(mass_matrix: np.ndarray, jacobian: np.ndarray) -> 
 
 
 def _servo_acceleration(kinematics, twist, target, gains, wrench_ext) -> np.ndarray:
-    spring = gains.stiffness @ pose_error(target, kinematics)
-    return target.acceleration + gains.inertia_inv @ (gains.damping @ (target.twist - twist) + spring - wrench_ext)
+    spring = gains.stiffness.dot(pose_error(target, kinematics))
+    return target.acceleration + gains.inertia_inv.dot(gains.damping.dot(target.twist - twist) + spring - wrench_ext)
+
+
+def _all_finite(values: np.ndarray) -> bool:
+    """``np.isfinite(values).all()``, a quarter of its cost when true (a dot product is inf or NaN
+    whenever an entry is; it may also overflow, and then the exact test decides)."""
+    return math.isfinite(values.dot(values)) or bool(np.isfinite(values).all())
 
 
 def _check_cartesian_target(target: CartesianTarget, gains: ImpedanceGains, wrench_ext: np.ndarray) -> None:
@@ -226,6 +241,7 @@ def cartesian_impedance_torque(
     model: ModelTerms,
     wrench_ext: np.ndarray,
     posture: NullSpacePosture | None = None,
+    check_shapes: bool = True,
 ) -> np.ndarray:
     """The 6-D law: ``tau = J^T (Lambda^ xdd_cmd + mu^ + F_ext^) + N^T tau_null``.
 
@@ -244,6 +260,8 @@ def cartesian_impedance_torque(
         model: model terms at (q, qd).
         wrench_ext: external-wrench feedback, shape (6,), [N; N·m], robot on environment.
         posture: optional null-space posture; None adds no posture torque.
+        check_shapes: False skips the shape checks, for a caller that checks them once per policy
+            step (non-finite inputs are caught either way).
 
     Returns:
         tau_cmd, shape (n,), N·m.
@@ -252,30 +270,32 @@ def cartesian_impedance_torque(
         ShapeError: an input has the wrong shape.
         NonFiniteError: an input holds NaN or inf.
     """
-    n = q.shape[0]
-    check_shape("qd", qd, (n,))
-    _check_model(model, n)
     jacobian = kinematics.jacobian
-    check_shape("kinematics.jacobian", jacobian, (6, n))
-    check_shape("kinematics.jacobian_dot_qd", kinematics.jacobian_dot_qd, (6,))
-    _check_cartesian_target(target, gains, wrench_ext)
-    xdd_cmd = _servo_acceleration(kinematics, jacobian @ qd, target, gains, wrench_ext)
+    if check_shapes:
+        n = q.shape[0]
+        check_shape("qd", qd, (n,))
+        _check_model(model, n)
+        check_shape("kinematics.jacobian", jacobian, (6, n))
+        check_shape("kinematics.jacobian_dot_qd", kinematics.jacobian_dot_qd, (6,))
+        _check_cartesian_target(target, gains, wrench_ext)
+        if posture is not None:
+            for name, value in (
+                ("posture.position", posture.position),
+                ("posture.stiffness", posture.stiffness),
+                ("posture.damping", posture.damping),
+            ):
+                check_shape(name, value, (n,))
+    xdd_cmd = _servo_acceleration(kinematics, jacobian.dot(qd), target, gains, wrench_ext)
     task_inertia = operational_space_inertia(model.mass_matrix, jacobian)
     task_acceleration = xdd_cmd - kinematics.jacobian_dot_qd
     tau = model.bias + model.friction
     if posture is not None:
-        for name, value in (
-            ("posture.position", posture.position),
-            ("posture.stiffness", posture.stiffness),
-            ("posture.damping", posture.damping),
-        ):
-            check_shape(name, value, (n,))
         # N^T M qdd0 = M qdd0 - J^T Lambda J qdd0: fold the second part into the task force.
         qdd_null = posture.stiffness * (posture.position - q) - posture.damping * qd
-        task_acceleration = task_acceleration - jacobian @ qdd_null
-        tau = tau + model.mass_matrix @ qdd_null
-    tau = tau + jacobian.T @ (task_inertia @ task_acceleration + wrench_ext)
-    if not np.isfinite(tau).all():
+        task_acceleration = task_acceleration - jacobian.dot(qdd_null)
+        tau = tau + model.mass_matrix.dot(qdd_null)
+    tau = tau + jacobian.T.dot(task_inertia.dot(task_acceleration) + wrench_ext)
+    if not _all_finite(tau):
         _raise_non_finite(
             {"q": q, "qd": qd, "kinematics": tuple(kinematics), "target": tuple(target), "wrench_ext": wrench_ext,
              "model": tuple(model), "posture": tuple(posture) if posture is not None else ()}

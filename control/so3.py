@@ -24,10 +24,9 @@ def so3_log(rotation: np.ndarray) -> np.ndarray:
     sin_angle = 0.5 * math.sqrt(antisym[0] ** 2 + antisym[1] ** 2 + antisym[2] ** 2)
     # atan2 is well conditioned over [0, pi]; arccos loses half the digits near 0 and pi.
     angle = math.atan2(sin_angle, cos_angle)
-    if angle < _SMALL_ANGLE:
-        return 0.5 * np.array(antisym)
-    if sin_angle > 1e-4:
-        return np.array(antisym) * (angle / (2.0 * sin_angle))
+    if angle < _SMALL_ANGLE or sin_angle > 1e-4:
+        scale = 0.5 if angle < _SMALL_ANGLE else angle / (2.0 * sin_angle)
+        return np.array((antisym[0] * scale, antisym[1] * scale, antisym[2] * scale))
     # Near pi, sin -> 0: take the axis from the symmetric part, (R + R^T)/2 = cos I + (1 - cos) a a^T.
     outer = 0.5 * (rotation + rotation.T) - cos_angle * np.eye(3)
     column = int(np.argmax(np.diag(outer)))
@@ -48,7 +47,7 @@ def orientation_error(target_rotation: np.ndarray, rotation: np.ndarray) -> np.n
         shape (3,), rad: ``log(R* R^T)``. For a small error it equals the
         integral of the angular-velocity difference, so ``K* e`` is a torque spring.
     """
-    return so3_log(target_rotation @ rotation.T)
+    return so3_log(target_rotation.dot(rotation.T))
 
 
 def so3_exp(rotation_vector: np.ndarray) -> np.ndarray:

@@ -14,10 +14,12 @@ component along that axis, so ``w*`` and ``dw*/dt`` are exact.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from impedance_gym.control.law import CartesianTarget, JointTarget
-from impedance_gym.control.so3 import so3_exp, so3_log
+from impedance_gym.control.so3 import so3_log
 
 
 def hermite_weights(elapsed: float, duration: float) -> np.ndarray:
@@ -31,18 +33,27 @@ def hermite_weights(elapsed: float, duration: float) -> np.ndarray:
     """
     if duration <= 0.0:
         raise ValueError(f"duration must be positive, got {duration}")
-    T = duration
-    if elapsed > T * (1.0 + 1e-9):
+    if elapsed > duration * (1.0 + 1e-9):
         return _HOLD_GOAL
+    return np.array(_hermite_weights(elapsed, duration)).reshape(3, 4)
+
+
+def _hermite_weights(elapsed: float, T: float) -> list[float]:
+    """:func:`hermite_weights` within the segment, flat (12 floats), without checks."""
     u = min(max(elapsed / T, 0.0), 1.0)
     u2, u3 = u * u, u * u * u
-    return np.array(
-        [
-            [2 * u3 - 3 * u2 + 1, (u3 - 2 * u2 + u) * T, 3 * u2 - 2 * u3, (u3 - u2) * T],
-            [(6 * u2 - 6 * u) / T, 3 * u2 - 4 * u + 1, (6 * u - 6 * u2) / T, 3 * u2 - 2 * u],
-            [(12 * u - 6) / T**2, (6 * u - 4) / T, (6 - 12 * u) / T**2, (6 * u - 2) / T],
-        ]
-    )
+    return [
+        *(2 * u3 - 3 * u2 + 1, (u3 - 2 * u2 + u) * T, 3 * u2 - 2 * u3, (u3 - u2) * T),
+        *((6 * u2 - 6 * u) / T, 3 * u2 - 4 * u + 1, (6 * u - 6 * u2) / T, 3 * u2 - 2 * u),
+        *((12 * u - 6) / T**2, (6 * u - 4) / T, (6 - 12 * u) / T**2, (6 * u - 2) / T),
+    ]
+
+
+def _duration(duration: float) -> float:
+    duration = float(duration)
+    if not duration > 0.0:
+        raise ValueError(f"duration must be positive, got {duration}")
+    return duration
 
 
 _HOLD_GOAL = np.array([[0.0, 0.0, 1.0, 0.0], [0.0] * 4, [0.0] * 4])
@@ -58,13 +69,17 @@ class JointSegment:
     def __init__(
         self, start: np.ndarray, goal: np.ndarray, duration: float, start_velocity: np.ndarray | None = None
     ) -> None:
-        self.start, self.goal, self.duration = np.array(start, float), np.array(goal, float), float(duration)
+        self.start, self.goal, self.duration = np.array(start, float), np.array(goal, float), _duration(duration)
         velocity = np.zeros_like(self.start) if start_velocity is None else np.array(start_velocity, float)
         self._knots = np.stack((self.start, velocity, self.goal, (self.goal - self.start) / self.duration))
 
     def sample(self, elapsed: float) -> JointTarget:
         """Target at ``elapsed`` seconds into the segment (held at the goal, at rest, after it)."""
-        position, velocity, acceleration = hermite_weights(elapsed, self.duration) @ self._knots
+        if elapsed > self.duration * (1.0 + 1e-9):
+            weights = _HOLD_GOAL
+        else:
+            weights = np.array(_hermite_weights(elapsed, self.duration)).reshape(3, 4)
+        position, velocity, acceleration = weights @ self._knots
         return JointTarget(position, velocity, acceleration)
 
 
@@ -89,7 +104,7 @@ class CartesianSegment:
     ) -> None:
         self.start_rotation = np.array(start_rotation, float)
         self.goal_rotation = np.array(goal_rotation, float)
-        self.duration = float(duration)
+        self.duration = _duration(duration)
         twist = np.zeros(6) if start_twist is None else np.asarray(start_twist, float)
         start_position, goal_position = np.array(start_position, float), np.array(goal_position, float)
         rotation = so3_log(self.goal_rotation @ self.start_rotation.T)  # world-frame rotation vector
@@ -104,14 +119,23 @@ class CartesianSegment:
             (goal_position - start_position) / self.duration,
         )
         self._knots[:, 3] = (0.0, float(twist[3:] @ self._axis), angle, angle / self.duration)
+        # Sampling in one product: W (3, 4) @ knots (4, 7) gives [p, angle * axis, angle] and its two
+        # derivatives, i.e. the position, the twist [v; w] and the acceleration, plus the angle.
+        self._samples = np.concatenate((self._knots[:, :3], self._knots[:, 3:] * self._axis, self._knots[:, 3:]), 1)
+        # R(angle) = exp(angle [axis]x) R0 = R0 + sin(angle) [axis]x R0 + (1 - cos(angle)) [axis]x^2 R0.
+        x, y, z = self._axis
+        skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+        self._skew_start = skew @ self.start_rotation
+        self._skew2_start = skew @ self._skew_start
 
     def sample(self, elapsed: float) -> CartesianTarget:
         """Target at ``elapsed`` seconds into the segment (held at the goal, at rest, after it)."""
-        (position, velocity, acceleration) = hermite_weights(elapsed, self.duration) @ self._knots
-        axis = self._axis
-        return CartesianTarget(
-            position[:3],
-            so3_exp(position[3] * axis) @ self.start_rotation,
-            np.concatenate((velocity[:3], velocity[3] * axis)),
-            np.concatenate((acceleration[:3], acceleration[3] * axis)),
-        )
+        if elapsed > self.duration * (1.0 + 1e-9):
+            weights = _HOLD_GOAL
+        else:
+            weights = np.array(_hermite_weights(elapsed, self.duration)).reshape(3, 4)
+        (position, twist, acceleration) = weights @ self._samples
+        angle = float(position[6])
+        sin, versine = math.sin(angle), 1.0 - math.cos(angle)
+        rotation = self.start_rotation + sin * self._skew_start + versine * self._skew2_start
+        return CartesianTarget(position[:3], rotation, twist[:6], acceleration[:6])

@@ -141,6 +141,13 @@ class ForceTorqueSensorFeedback:
         self._vel = np.zeros(6)
         self.tool_mass = float(model.body_subtreemass[self.body_id])
         self._compute_tool_inertia()
+        self._tool_com_local = tuple(self.tool_com_local.tolist())
+        self._tool_inertia_rows = tuple(self.tool_inertia_local.reshape(9).tolist())
+        # Without imperfections the reading is the sensor data itself, read in one index.
+        self._plain = not (self._noisy or self._biased or self._alpha < 1.0 or self.realism.delay_steps)
+        force_adr, torque_adr = self._force_adr, self._torque_adr
+        contiguous = torque_adr.start == force_adr.stop
+        self._reading_adr = slice(force_adr.start, torque_adr.stop) if contiguous else np.r_[force_adr, torque_adr]
         self.reset()
 
     def _compute_tool_inertia(self) -> None:
@@ -184,23 +191,57 @@ class ForceTorqueSensorFeedback:
 
     def measure(self, ee_position: np.ndarray) -> np.ndarray:
         """Compensated wrench the robot exerts on the environment at ``ee_position`` (3,), world, shape (6,)."""
+        # Scalar arithmetic on 3-vectors (tuples): at 500 Hz it costs a fifth of the same in numpy calls.
         m, d = self.model, self.data
-        reading = self.raw_reading()
+        if self._plain:
+            reading = d.sensordata[self._reading_adr].tolist()
+        else:
+            reading = self.raw_reading().tolist()
         # MuJoCo's force/torque sensor reads the wrench the parent exerts on the tool, in the site frame.
-        force_on_tool, torque_on_tool = reading.reshape(2, 3) @ d.site_xmat[self.site_id].reshape(3, 3).T
-        body_rotation = d.xmat[self.body_id].reshape(3, 3)
+        site = d.site_xmat[self.site_id].tolist()
+        force_on_tool = _rotate(site, reading[0:3])
+        torque_on_tool = _rotate(site, reading[3:6])
+        rotation = d.xmat[self.body_id].tolist()
         mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_XBODY, self.body_id, self._acc, 0)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, self.body_id, self._vel, 0)
-        alpha, accel_origin, omega = self._acc[:3], self._acc[3:], self._vel[:3]  # accel_origin includes -gravity
-        com_offset = body_rotation @ self.tool_com_local
-        accel_com = accel_origin + cross3(alpha, com_offset) + cross3(omega, cross3(omega, com_offset))
+        acc, vel = self._acc.tolist(), self._vel.tolist()
+        alpha, accel_origin, omega = acc[0:3], acc[3:6], vel[0:3]  # accel_origin includes -gravity
+        com_offset = _rotate(rotation, self._tool_com_local)
+        accel_com = _add(_add(accel_origin, _cross(alpha, com_offset)), _cross(omega, _cross(omega, com_offset)))
         # Euler's equation in the body frame, where the tool inertia is constant.
-        alpha_body, omega_body = np.stack((alpha, omega)) @ body_rotation  # rows: R^T alpha, R^T omega
-        momentum_rate = self.tool_inertia_local @ alpha_body + cross3(omega_body, self.tool_inertia_local @ omega_body)
-        sensor_position = d.site_xpos[self.site_id]
-        tool_force = self.tool_mass * accel_com
-        tool_torque = cross3(d.xpos[self.body_id] + com_offset - sensor_position, tool_force)
-        tool_torque += body_rotation @ momentum_rate
-        force = force_on_tool - tool_force
-        torque = torque_on_tool - tool_torque + cross3(sensor_position - ee_position, force)
-        return np.concatenate((force, torque))
+        alpha_body, omega_body = _rotate_back(rotation, alpha), _rotate_back(rotation, omega)
+        inertia = self._tool_inertia_rows
+        momentum_rate = _add(_rotate(inertia, alpha_body), _cross(omega_body, _rotate(inertia, omega_body)))
+        sensor_position = d.site_xpos[self.site_id].tolist()
+        mass = self.tool_mass
+        tool_force = (mass * accel_com[0], mass * accel_com[1], mass * accel_com[2])
+        lever = _sub(_add(d.xpos[self.body_id].tolist(), com_offset), sensor_position)
+        tool_torque = _add(_cross(lever, tool_force), _rotate(rotation, momentum_rate))
+        force = _sub(force_on_tool, tool_force)
+        torque = _add(_sub(torque_on_tool, tool_torque), _cross(_sub(sensor_position, ee_position.tolist()), force))
+        return np.array(force + torque)
+
+
+# 3-vector helpers for ForceTorqueSensorFeedback.measure: tuples of floats, 3x3 matrices as 9 row-major floats.
+def _rotate(r, v):
+    """``R v``."""
+    x, y, z = v
+    return (r[0] * x + r[1] * y + r[2] * z, r[3] * x + r[4] * y + r[5] * z, r[6] * x + r[7] * y + r[8] * z)
+
+
+def _rotate_back(r, v):
+    """``R^T v``."""
+    x, y, z = v
+    return (r[0] * x + r[3] * y + r[6] * z, r[1] * x + r[4] * y + r[7] * z, r[2] * x + r[5] * y + r[8] * z)
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])

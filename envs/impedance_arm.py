@@ -173,6 +173,10 @@ class ImpedanceArm:
         )
         self.external_wrench: np.ndarray | None = None
         self.tank = EnergyTank(config.tank_capacity) if config.passivity == "tank" else None
+        # Read at every physics step: views and flags fetched once (MjData attribute lookups are not free).
+        self._cartesian = config.space == "cartesian"
+        self._qpos, self._qvel = data.qpos, data.qvel
+        self._qpos_index, self._dof_index = _as_slice(self.qpos_ids), _as_slice(self.dof_ids)
         self.reset()
 
     # -- construction ---------------------------------------------------------------------------
@@ -326,29 +330,31 @@ class ImpedanceArm:
         """Joint torques for this physics step, clipped to the actuator range, shape (n,), N·m.
 
         A non-finite state or law output marks the arm ``unstable`` and returns zero torque
-        instead of raising, so a diverging simulation can end its episode cleanly.
+        instead of raising, so a diverging simulation can end its episode cleanly. The shapes
+        the law reads are checked at the first physics step of each policy step.
         """
-        d = self.data
-        self._apply_external_wrench()
-        q = d.qpos[self.qpos_ids]
-        qd = d.qvel[self.dof_ids]
+        if self.external_wrench is not None:
+            self._apply_external_wrench()
+        q = self._qpos[self._qpos_index]
+        qd = self._qvel[self._dof_index]
         self.target = self.segment.sample(self.substep * self.dt)
+        check_shapes = self.substep == 0
         self.substep += 1
         try:
             terms, kinematics = self.dynamics.compute(q, qd)
             self.wrench_feedback = self.feedback.measure(kinematics.position)
-            if self.config.space == "cartesian":
+            if self._cartesian:
                 tau = cartesian_impedance_torque(
-                    q, qd, kinematics, self.target, self.gains, terms, self.wrench_feedback, self.posture
+                    q, qd, kinematics, self.target, self.gains, terms, self.wrench_feedback, self.posture, check_shapes
                 )
             else:
-                tau_ext = kinematics.jacobian.T @ self.wrench_feedback
+                tau_ext = kinematics.jacobian.T.dot(self.wrench_feedback)
                 if self.config.ext_force_source == "ideal":  # ideal joint-torque sensing sees applied torques too
                     tau_ext = tau_ext - self.data.qfrc_applied[self.dof_ids]
-                tau = joint_impedance_torque(q, qd, self.target, self.gains, terms, tau_ext)
+                tau = joint_impedance_torque(q, qd, self.target, self.gains, terms, tau_ext, check_shapes)
             if self.tank is not None:
-                twist = self.target.twist if self.config.space == "cartesian" else self.target.velocity
-                rate = kinematics.jacobian @ qd if self.config.space == "cartesian" else qd
+                twist = self.target.twist if self._cartesian else self.target.velocity
+                rate = kinematics.jacobian @ qd if self._cartesian else qd
                 power = self.tank.dissipated_power(self.gains, twist - rate)
                 self.tank.store(0.5 * (power + self._last_power) * self.dt)  # trapezoid rule
                 self._last_power = power
@@ -356,7 +362,14 @@ class ImpedanceArm:
             self.unstable = True
             tau = np.zeros(self.n)
         self.tau_cmd = tau
-        clipped = np.clip(tau, self.torque_low, self.torque_high)
+        clipped = tau.clip(self.torque_low, self.torque_high)
         self.clipped_steps += bool((clipped != tau).any())
         self.tau_applied = clipped
         return clipped
+
+
+def _as_slice(ids: np.ndarray) -> slice | np.ndarray:
+    """``ids`` as a slice when they are consecutive (a view, cheaper than an index array), else ``ids``."""
+    if len(ids) and (np.diff(ids) == 1).all():
+        return slice(int(ids[0]), int(ids[-1]) + 1)
+    return ids

@@ -222,3 +222,26 @@ def test_law_rejects_wrong_shapes_and_non_finite_inputs():
         joint_impedance_torque(q, qd, joint_target, gains, model, np.zeros(7))
     with pytest.raises(NonFiniteError, match="qd must be finite"):
         joint_impedance_torque(q, np.full(7, np.nan), joint_target, joint_gains, model, np.zeros(7))
+
+
+def test_unchecked_law_equals_checked_law_and_still_catches_non_finite_inputs():
+    """check_shapes=False (the env's physics steps after the first of a policy step) changes nothing but the checks."""
+    rng = np.random.default_rng(5)
+    q, qd, kin, target, gains, model, wrench = random_cartesian_problem(rng)
+    posture = NullSpacePosture(rng.normal(size=7), np.full(7, 25.0), np.full(7, 10.0))
+    checked = cartesian_impedance_torque(q, qd, kin, target, gains, model, wrench, posture)
+    unchecked = cartesian_impedance_torque(q, qd, kin, target, gains, model, wrench, posture, check_shapes=False)
+    np.testing.assert_array_equal(checked, unchecked)
+    with pytest.raises(NonFiniteError, match="wrench_ext must be finite"):
+        cartesian_impedance_torque(q, qd, kin, target, gains, model, np.full(6, np.nan), check_shapes=False)
+    joint_gains = ImpedanceGains.from_diagonal(10.0, 1.0, 1.0, dim=7)
+    joint_target = JointTarget(rng.normal(size=7), rng.normal(size=7), rng.normal(size=7))
+    tau_ext = rng.normal(size=7)
+    checked = joint_impedance_torque(q, qd, joint_target, joint_gains, model, tau_ext)
+    unchecked = joint_impedance_torque(q, qd, joint_target, joint_gains, model, tau_ext, check_shapes=False)
+    np.testing.assert_array_equal(checked, unchecked)
+    with pytest.raises(NonFiniteError, match="qd must be finite"):
+        joint_impedance_torque(q, np.full(7, np.nan), joint_target, joint_gains, model, np.zeros(7), check_shapes=False)
+    huge = 1e200 * np.ones(7)  # finite torques whose square overflows are finite, not a fault
+    tau = joint_impedance_torque(q, qd, joint_target, joint_gains, model._replace(bias=huge), np.zeros(7))
+    assert np.isfinite(tau).all()

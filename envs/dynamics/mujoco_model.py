@@ -47,6 +47,13 @@ class MujocoArmModel:
         # Slices are cheaper than index arrays at 500 Hz; robosuite's single arms have contiguous dofs.
         self._dofs = slice(int(ids[0]), int(ids[-1]) + 1) if contiguous else ids
         self._grid = (self._dofs, self._dofs) if contiguous else np.ix_(ids, ids)
+        # Views and constants fetched once: MjData's attribute lookups cost as much as the arithmetic.
+        self._jacp, self._jacr = self._jac[:3], self._jac[3:]
+        self._jac_dotp, self._jac_dotr = self._jac_dot[:3], self._jac_dot[3:]
+        self._qM, self._qvel = data.qM, data.qvel
+        self._qfrc_bias, self._qfrc_passive = data.qfrc_bias, data.qfrc_passive
+        self._site_xpos, self._site_xmat = data.site_xpos[self.site_id], data.site_xmat[self.site_id]
+        self._friction_velocity = np.full(self.n, FRICTION_VELOCITY)  # an array: a float operand costs more
 
     def compute(self, q: np.ndarray, qd: np.ndarray) -> tuple[ModelTerms, EndEffectorKinematics]:
         """Model terms and kinematics at the data's current state.
@@ -55,18 +62,19 @@ class MujocoArmModel:
         used only for the friction model.
         """
         m, d, dofs = self.model, self.data, self._dofs
-        mujoco.mj_fullM(m, self._mass_full, d.qM)
+        mujoco.mj_fullM(m, self._mass_full, self._qM)
         mass_matrix = self._mass_full[self._grid].copy()
-        bias = d.qfrc_bias[dofs].copy()
+        bias = self._qfrc_bias[dofs].copy()
         # H^ on the left of the equation of motion is minus MuJoCo's passive force: joint damping and
-        # robosuite's air drag (density 1.2, viscosity 2e-5 on each body's inertia box).
-        friction = smooth_dry_friction(self.frictionloss, qd) - d.qfrc_passive[dofs]
-        mujoco.mj_jacSite(m, d, self._jac[:3], self._jac[3:], self.site_id)
+        # robosuite's air drag (density 1.2, viscosity 2e-5 on each body's inertia box); plus the smooth
+        # dry friction of smooth_dry_friction.
+        friction = self.frictionloss * np.tanh(qd / self._friction_velocity) - self._qfrc_passive[dofs]
+        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
         jacobian = self._jac[:, dofs].copy()
-        position = d.site_xpos[self.site_id].copy()
-        mujoco.mj_jacDot(m, d, self._jac_dot[:3], self._jac_dot[3:], position, self.body_id)
-        jacobian_dot_qd = self._jac_dot @ d.qvel
-        rotation = d.site_xmat[self.site_id].reshape(3, 3).copy()
+        position = self._site_xpos.copy()
+        mujoco.mj_jacDot(m, d, self._jac_dotp, self._jac_dotr, position, self.body_id)
+        jacobian_dot_qd = self._jac_dot.dot(self._qvel)
+        rotation = self._site_xmat.reshape(3, 3).copy()
         return (
             ModelTerms(mass_matrix, bias, friction),
             EndEffectorKinematics(position, rotation, jacobian, jacobian_dot_qd),
