@@ -11,9 +11,27 @@ import sys
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from impedance_gym.eval.step_response_demo import run_demo
+    if args.step_response:
+        from impedance_gym.eval.step_response_demo import run_demo as run_step_response
 
-    run_demo(out_dir=args.out, seconds=args.seconds, inertias=tuple(args.inertia))
+        run_step_response(out_dir=args.out, seconds=args.seconds, inertias=tuple(args.inertia))
+        return 0
+    from impedance_gym.eval.demo import NoShippedAgentError, run_demo
+
+    if args.episodes < 1:
+        print("impedance-gym demo: --episodes must be at least 1", file=sys.stderr)
+        return 2
+    import torch
+
+    torch.set_num_threads(1)  # one policy evaluation at a time: torch's thread pool only contends with the envs
+    try:
+        results = run_demo(env_id=args.env, episodes=args.episodes, seeds=tuple(args.seeds), out=args.out)
+    except NoShippedAgentError as error:
+        print(f"impedance-gym demo: {error}", file=sys.stderr)
+        return 2
+    for verdict in results["verdicts"]:
+        print("-", verdict["sentence"].replace("**", ""))
+    print(f"report: {args.out}/report.md, {args.out}/report.html")
     return 0
 
 
@@ -170,20 +188,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = commands.add_parser(
         "demo",
-        help="push the simulated Panda with 10 N and plot its response beside the designed mass-spring-damper",
-        description="Step-response demonstration (stands in until the evaluation of trained agents exists): "
-        "the Cartesian law with K* = 500 N/m and zeta = 0.3, for several target inertias M*, with F/T "
-        "feedback and without it. Writes step_response.png, summary.json and summary.md.",
+        help="evaluate the shipped PegInHole agents against fixed gains and write the report",
+        description="The main job: every shipped agent trained on --env (default PegInHole-v0), each "
+        "gain-learning one also with K* held at the low, medium and high fixed stiffness, and the scripted "
+        "baseline at those levels, over --episodes episodes of each --seeds seed; writes report.md, "
+        "report.html, metrics and plots into --out (see impedance-gym eval). --step-response instead runs "
+        "the step-response demonstration of the law (10 N push, designed against measured response).",
     )
     demo.add_argument("--out", default="runs/demo", help="output directory (default: %(default)s)")
-    demo.add_argument("--seconds", type=float, default=3.0, help="length of each recorded response, s")
+    demo.add_argument("--env", default="impedance_gym/PegInHole-v0", metavar="ID", help="task (default: %(default)s)")
+    demo.add_argument("--episodes", type=int, default=4, help="episodes per seed (default: %(default)s)")
+    demo.add_argument("--seeds", type=int, nargs="+", default=[0], help="evaluation seeds (default: %(default)s)")
+    demo.add_argument("--step-response", action="store_true", help="run the step-response demonstration instead")
+    demo.add_argument("--seconds", type=float, default=3.0, help="step response: length of each response, s")
     demo.add_argument(
         "--inertia",
         type=float,
         nargs="+",
         default=[2.0, 30.0],
         metavar="KG",
-        help="target translational inertias M* run with F/T feedback (default: %(default)s); "
+        help="step response: target translational inertias M* run with F/T feedback (default: %(default)s); "
         "the first is also run without feedback",
     )
     demo.set_defaults(handler=_demo)

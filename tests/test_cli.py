@@ -63,9 +63,32 @@ def test_bench_controller_prints_every_row():
         assert ratio == pytest.approx(law_us / step_us, rel=0.02, abs=0.01)
 
 
-def test_demo_writes_plot_and_sane_summary(tmp_path):
+def test_demo_evaluates_the_shipped_agents_and_writes_the_report(tmp_path):
     out = tmp_path / "demo"
-    result = run_cli("demo", "--out", str(out), timeout=120)
+    result = run_cli("demo", "--env", "impedance_gym/UnitMass-v0", "--episodes", "3", "--out", str(out), timeout=300)
+    assert result.returncode == 0, result.stderr
+    report = (out / "report.md").read_text()
+    results = json.loads((out / "results.json").read_text())
+    labels = [config["label"] for config in results["configurations"]]
+    # both shipped UnitMass agents, the gain-learning one at three held stiffnesses, the baseline at three
+    assert sum("unitmass_sac_variable_kd_seed0 (variable_kd)" in label for label in labels) == 4
+    assert sum("unitmass_sac_fixed_seed0 (fixed)" in label for label in labels) == 1
+    assert sum(label.startswith("scripted") for label in labels) == 3
+    for label in labels:
+        assert label in report
+    assert "n = 3" in report or "| 3 |" in report
+    assert (out / "report.html").is_file() and (out / "bars.png").is_file()
+
+
+def test_demo_without_shipped_agents_for_the_env_fails_clearly(tmp_path):
+    result = run_cli("demo", "--env", "impedance_gym/Reach-v0", "--out", str(tmp_path / "demo"), timeout=120)
+    assert result.returncode == 2
+    assert "no shipped agent was trained on 'impedance_gym/Reach-v0'" in result.stderr
+
+
+def test_step_response_demo_writes_plot_and_sane_summary(tmp_path):
+    out = tmp_path / "demo"
+    result = run_cli("demo", "--step-response", "--out", str(out), timeout=120)
     assert result.returncode == 0, result.stderr
     assert "| M* = 2 kg, F/T feedback |" in result.stdout
     png = out / "step_response.png"
