@@ -1,0 +1,102 @@
+"""ResidualWrapper: the agent's trajectory corrects the scripted baseline's; its gain slices pass through."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from impedance_gym.policies import NoScriptedPolicyError, ResidualWrapper, scripted_policy
+
+PEG = "impedance_gym/PegInHole-v0"
+STEPS = 12
+
+
+@pytest.fixture(scope="module")
+def pair():
+    """(wrapped env, plain env of the same id): both variable_kd, so the gain pass-through is visible."""
+    wrapped = ResidualWrapper(gym.make(PEG, gains="variable_kd"), residual_scale=0.2)
+    plain = gym.make(PEG, gains="variable_kd")
+    yield wrapped, plain
+    wrapped.close()
+    plain.close()
+
+
+def residual_actions(env: gym.Env, seed: int) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(-1.0, 1.0, env.action_space.shape) for _ in range(STEPS)]
+
+
+def test_the_action_is_the_baseline_plus_the_scaled_residual_and_the_agents_gains(pair):
+    wrapped, plain = pair
+    actions = residual_actions(wrapped, seed=3)
+    trajectory = plain.unwrapped.layout.slices["trajectory"]
+    obs_w, _ = wrapped.reset(seed=5)
+    obs_p, _ = plain.reset(seed=5)
+    baseline = scripted_policy(plain)
+    baseline.reset()
+    for action in actions:
+        expected = action.copy()
+        base, _ = baseline.predict(obs_p)
+        expected[trajectory] = np.clip(base[trajectory] + 0.2 * action[trajectory], -1.0, 1.0)
+        obs_w, _, _, _, info_w = wrapped.step(action)
+        obs_p, _, _, _, info_p = plain.step(expected)
+        np.testing.assert_array_equal(obs_w, obs_p)
+        np.testing.assert_array_equal(info_w["K"], info_p["K"])
+    # the gains really are the agent's: they differ from the baseline's middle-of-the-bounds gains
+    middle = plain.unwrapped.layout.gain_values(np.zeros(plain.action_space.shape))["K"]
+    assert not np.allclose(info_w["K"], middle)
+
+
+def test_a_zero_residual_is_the_baseline_and_inserts(pair):
+    wrapped, _ = pair
+    wrapped.reset(seed=0)
+    success = False
+    for _ in range(100):
+        _, _, terminated, truncated, info = wrapped.step(np.zeros(wrapped.action_space.shape))
+        success = success or info["is_success"]
+        if terminated or truncated:
+            break
+    assert success
+
+
+@pytest.mark.parametrize(
+    ("bad", "message"), [(np.full(17, 0.0), "shape"), (np.r_[np.nan, np.zeros(17)], "finite")]
+)
+def test_a_rejected_action_changes_nothing_not_even_the_baseline(pair, bad, message):
+    wrapped, _ = pair
+    actions = residual_actions(wrapped, seed=4)
+
+    def rollout(reject_at: int | None) -> list[np.ndarray]:
+        wrapped.reset(seed=2)
+        out = []
+        for i, action in enumerate(actions):
+            if i == reject_at:
+                with pytest.raises(ValueError, match=message):
+                    wrapped.step(bad)
+            out.append(wrapped.step(action)[0])
+        return out
+
+    for a, b in zip(rollout(None), rollout(5), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_bad_arguments_are_typed_errors():
+    with pytest.raises(ValueError, match=r"residual_scale must be in \(0, 2\], got 0.0"):
+        ResidualWrapper(gym.make("impedance_gym/UnitMass-v0"), residual_scale=0.0)
+    with pytest.raises(NoScriptedPolicyError, match="no scripted policy for 'CartPole-v1'"):
+        ResidualWrapper(gym.make("CartPole-v1"))
+
+
+@pytest.mark.parametrize("env_id", ["impedance_gym/Wipe-v0", "impedance_gym/Door-v0", PEG])
+def test_the_contact_task_baselines_act_validly(env_id):
+    env = gym.make(env_id)
+    policy = scripted_policy(env)
+    obs, _ = env.reset(seed=0)
+    policy.reset()
+    for _ in range(3):
+        action, _ = policy.predict(obs)
+        assert action.shape == env.action_space.shape and np.all(np.isfinite(action))
+        assert np.all(np.abs(action) <= 1.0)
+        obs, *_ = env.step(action)
+    env.close()
