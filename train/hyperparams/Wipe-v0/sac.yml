@@ -5,8 +5,6 @@
 # initial entropy weight, a 100k buffer (checkpoints carry it) and 2 subprocess envs for 2 cores.
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_sac).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
-hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_sac).
-# run: impedance-gym train's own settings, in environment steps summed over the envs.
 hyperparams:
   n_timesteps: 30000
   policy: MlpPolicy
