@@ -454,7 +454,8 @@ def _significance_sentence(metric: str, point_verdicts: Sequence[tuple[str, Verd
 
 def plot_sweep(summary: pd.DataFrame, sweep: Sweep, path: Path, metrics: Sequence[str] = PLOTTED_METRICS) -> Path:
     """Mean of each metric against the sweep's size, one line per configuration, 95 % bootstrap CIs as error bars
-    and bands (learned gains solid, fixed dashed); the nominal size is marked by a dotted line."""
+    and bands (learned gains solid, fixed dashed; markers only on a categorical axis); the nominal size is marked
+    by a dotted line."""
     from impedance_gym.eval.plots import _pyplot
 
     plt = _pyplot()
@@ -478,8 +479,11 @@ def plot_sweep(summary: pd.DataFrame, sweep: Sweep, path: Path, metrics: Sequenc
             color, style = f"C{i % 10}", "-" if gains == "learned" else "--"
             err = np.nan_to_num(np.abs(np.stack([mean - low, high - mean])))
             x = positions + jitter[i]
-            ax.errorbar(x, mean, yerr=err, fmt="o" + style, color=color, capsize=3, ms=4, label=label)
-            ax.fill_between(x, low, high, color=color, alpha=0.12, lw=0)
+            # Categorical points (model_error) get no connecting lines or bands: no size lies between them.
+            fmt = "o" + style if sweep.numeric else "o"
+            ax.errorbar(x, mean, yerr=err, fmt=fmt, color=color, capsize=3, ms=4, label=label)
+            if sweep.numeric:
+                ax.fill_between(x, low, high, color=color, alpha=0.12, lw=0)
         for point, x in zip(sweep.points, positions, strict=True):
             if point.nominal:
                 ax.axvline(x, color="k", lw=0.8, ls=":")
