@@ -232,6 +232,36 @@ def cartesian_impedance_acceleration(
     return _servo_acceleration(kinematics, twist, target, gains, wrench_ext)
 
 
+def check_cartesian_shapes(
+    q: np.ndarray,
+    qd: np.ndarray,
+    kinematics: EndEffectorKinematics,
+    target: CartesianTarget,
+    gains: ImpedanceGains,
+    model: ModelTerms,
+    wrench_ext: np.ndarray,
+    posture: NullSpacePosture | None = None,
+) -> None:
+    """The shape checks of :func:`cartesian_impedance_torque` (same arguments) alone.
+
+    Raises:
+        ShapeError: an input has the wrong shape.
+    """
+    n = q.shape[0]
+    check_shape("qd", qd, (n,))
+    _check_model(model, n)
+    check_shape("kinematics.jacobian", kinematics.jacobian, (6, n))
+    check_shape("kinematics.jacobian_dot_qd", kinematics.jacobian_dot_qd, (6,))
+    _check_cartesian_target(target, gains, wrench_ext)
+    if posture is not None:
+        for name, value in (
+            ("posture.position", posture.position),
+            ("posture.stiffness", posture.stiffness),
+            ("posture.damping", posture.damping),
+        ):
+            check_shape(name, value, (n,))
+
+
 def cartesian_impedance_torque(
     q: np.ndarray,
     qd: np.ndarray,
@@ -272,19 +302,7 @@ def cartesian_impedance_torque(
     """
     jacobian = kinematics.jacobian
     if check_shapes:
-        n = q.shape[0]
-        check_shape("qd", qd, (n,))
-        _check_model(model, n)
-        check_shape("kinematics.jacobian", jacobian, (6, n))
-        check_shape("kinematics.jacobian_dot_qd", kinematics.jacobian_dot_qd, (6,))
-        _check_cartesian_target(target, gains, wrench_ext)
-        if posture is not None:
-            for name, value in (
-                ("posture.position", posture.position),
-                ("posture.stiffness", posture.stiffness),
-                ("posture.damping", posture.damping),
-            ):
-                check_shape(name, value, (n,))
+        check_cartesian_shapes(q, qd, kinematics, target, gains, model, wrench_ext, posture)
     xdd_cmd = _servo_acceleration(kinematics, jacobian.dot(qd), target, gains, wrench_ext)
     task_inertia = operational_space_inertia(model.mass_matrix, jacobian)
     task_acceleration = xdd_cmd - kinematics.jacobian_dot_qd

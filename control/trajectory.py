@@ -79,7 +79,7 @@ class JointSegment:
             weights = _HOLD_GOAL
         else:
             weights = np.array(_hermite_weights(elapsed, self.duration)).reshape(3, 4)
-        position, velocity, acceleration = weights @ self._knots
+        position, velocity, acceleration = weights.dot(self._knots)
         return JointTarget(position, velocity, acceleration)
 
 
@@ -119,14 +119,15 @@ class CartesianSegment:
             (goal_position - start_position) / self.duration,
         )
         self._knots[:, 3] = (0.0, float(twist[3:] @ self._axis), angle, angle / self.duration)
-        # Sampling in one product: W (3, 4) @ knots (4, 7) gives [p, angle * axis, angle] and its two
-        # derivatives, i.e. the position, the twist [v; w] and the acceleration, plus the angle.
-        self._samples = np.concatenate((self._knots[:, :3], self._knots[:, 3:] * self._axis, self._knots[:, 3:]), 1)
+        # Sampling in one product (what ``sample`` and compiled samplers compute):
+        # W (3, 4) @ sample_knots (4, 7) gives [p, angle * axis, angle] and its two time derivatives,
+        # i.e. the position, the twist [v; w] and the acceleration, plus the angle; then
         # R(angle) = exp(angle [axis]x) R0 = R0 + sin(angle) [axis]x R0 + (1 - cos(angle)) [axis]x^2 R0.
+        self.sample_knots = np.concatenate((self._knots[:, :3], self._knots[:, 3:] * self._axis, self._knots[:, 3:]), 1)
         x, y, z = self._axis
         skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-        self._skew_start = skew @ self.start_rotation
-        self._skew2_start = skew @ self._skew_start
+        self.skew_start = skew.dot(self.start_rotation)
+        self.skew2_start = skew.dot(self.skew_start)
 
     def sample(self, elapsed: float) -> CartesianTarget:
         """Target at ``elapsed`` seconds into the segment (held at the goal, at rest, after it)."""
@@ -134,8 +135,8 @@ class CartesianSegment:
             weights = _HOLD_GOAL
         else:
             weights = np.array(_hermite_weights(elapsed, self.duration)).reshape(3, 4)
-        (position, twist, acceleration) = weights @ self._samples
+        (position, twist, acceleration) = weights.dot(self.sample_knots)
         angle = float(position[6])
         sin, versine = math.sin(angle), 1.0 - math.cos(angle)
-        rotation = self.start_rotation + sin * self._skew_start + versine * self._skew2_start
+        rotation = self.start_rotation + sin * self.skew_start + versine * self.skew2_start
         return CartesianTarget(position[:3], rotation, twist[:6], acceleration[:6])

@@ -28,6 +28,7 @@ from impedance_gym.control import (
     operational_space_inertia,
     pose_error,
 )
+from impedance_gym.control.law import check_cartesian_shapes
 from impedance_gym.control.passivity import EnergyTank
 from impedance_gym.control.so3 import cross3
 from impedance_gym.control.stability import DEFAULT_INERTIA_FLOOR, apply_inertia_floor
@@ -41,6 +42,7 @@ from impedance_gym.envs.feedback import (
     SensorRealism,
     subtree_body_ids,
 )
+from impedance_gym.envs.law_kernel import OK, cartesian_torque
 
 Space = Literal["cartesian", "joint"]
 ModelSource = Literal["mujoco", "pinocchio"]
@@ -235,7 +237,17 @@ class ImpedanceArm:
         self.tau_applied = np.zeros(self.n)
         self.wrench_feedback = np.zeros(6)
         self.clipped_steps = 0
-        self.target = self.segment.sample(0.0)
+        self._target_at: tuple[CartesianSegment | JointSegment, float] = (self.segment, 0.0)
+        self._target: CartesianTarget | JointTarget | None = None
+
+    @property
+    def target(self) -> CartesianTarget | JointTarget:
+        """The virtual-trajectory sample the law used at the last physics step (after :meth:`reset`,
+        the hold pose). Sampled when first asked for: the compiled law samples its own."""
+        if self._target is None:
+            segment, elapsed = self._target_at
+            self._target = segment.sample(elapsed)
+        return self._target
 
     def command(self, goal: np.ndarray | tuple[np.ndarray, np.ndarray], gains: ImpedanceGains | None = None) -> None:
         """Start a new virtual-trajectory segment towards ``goal`` and switch to ``gains``.
@@ -326,46 +338,77 @@ class ImpedanceArm:
         d.xfrc_applied[body, 3:] = torque + cross3(lever, force)
 
     # -- physics step ---------------------------------------------------------------------------
+    def _cartesian_kernel(self, q, qd, terms, kinematics, elapsed) -> bool | None:
+        """The compiled copy of the Cartesian law (:mod:`~impedance_gym.envs.law_kernel`): sets ``tau_cmd``
+        and ``tau_applied`` and says whether it clipped; None where it defers to the reference law (a
+        factorisation failed or the torque is not finite)."""
+        segment, gains, posture = self.segment, self.gains, self.posture
+        tau, clipped_tau = np.empty(self.n), np.empty(self.n)
+        status, clipped = cartesian_torque(
+            q, qd, terms.mass_matrix, terms.bias, terms.friction, kinematics.jacobian, kinematics.jacobian_dot_qd,
+            kinematics.position, kinematics.rotation, segment.sample_knots, segment.start_rotation,
+            segment.skew_start, segment.skew2_start, segment.duration, elapsed,
+            gains.stiffness, gains.damping, gains.inertia_inv, self.wrench_feedback,
+            posture.position, posture.stiffness, posture.damping, self.torque_low, self.torque_high, tau, clipped_tau,
+        )  # fmt: skip
+        if status != OK:
+            return None
+        self.tau_cmd, self.tau_applied = tau, clipped_tau
+        return clipped
+
     def compute_torque(self) -> np.ndarray:
         """Joint torques for this physics step, clipped to the actuator range, shape (n,), N·m.
 
         A non-finite state or law output marks the arm ``unstable`` and returns zero torque
-        instead of raising, so a diverging simulation can end its episode cleanly. The shapes
-        the law reads are checked at the first physics step of each policy step.
+        instead of raising, so a diverging simulation can end its episode cleanly. The law's input
+        shapes are checked at the first physics step of each policy step. In Cartesian space the
+        law runs as its compiled copy (:mod:`~impedance_gym.envs.law_kernel`), which defers to the
+        reference law wherever that handles a special case.
         """
         if self.external_wrench is not None:
             self._apply_external_wrench()
         q = self._qpos[self._qpos_index]
         qd = self._qvel[self._dof_index]
-        self.target = self.segment.sample(self.substep * self.dt)
+        elapsed = self.substep * self.dt
+        self._target_at, self._target = (self.segment, elapsed), None
         check_shapes = self.substep == 0
         self.substep += 1
         try:
             terms, kinematics = self.dynamics.compute(q, qd)
             self.wrench_feedback = self.feedback.measure(kinematics.position)
             if self._cartesian:
-                tau = cartesian_impedance_torque(
-                    q, qd, kinematics, self.target, self.gains, terms, self.wrench_feedback, self.posture, check_shapes
-                )
+                if check_shapes:
+                    check_cartesian_shapes(
+                        q, qd, kinematics, self.target, self.gains, terms, self.wrench_feedback, self.posture
+                    )
+                clipped = self._cartesian_kernel(q, qd, terms, kinematics, elapsed)
+                if clipped is None:  # the reference law handles singular models and names non-finite inputs
+                    tau = cartesian_impedance_torque(
+                        q, qd, kinematics, self.target, self.gains, terms, self.wrench_feedback, self.posture,
+                        check_shapes=False,
+                    )  # fmt: skip
             else:
+                clipped = None
                 tau_ext = kinematics.jacobian.T.dot(self.wrench_feedback)
                 if self.config.ext_force_source == "ideal":  # ideal joint-torque sensing sees applied torques too
                     tau_ext = tau_ext - self.data.qfrc_applied[self.dof_ids]
                 tau = joint_impedance_torque(q, qd, self.target, self.gains, terms, tau_ext, check_shapes)
             if self.tank is not None:
-                twist = self.target.twist if self._cartesian else self.target.velocity
+                target = self.target
+                twist = target.twist if self._cartesian else target.velocity
                 rate = kinematics.jacobian @ qd if self._cartesian else qd
                 power = self.tank.dissipated_power(self.gains, twist - rate)
                 self.tank.store(0.5 * (power + self._last_power) * self.dt)  # trapezoid rule
                 self._last_power = power
         except (NonFiniteError, np.linalg.LinAlgError):
             self.unstable = True
-            tau = np.zeros(self.n)
-        self.tau_cmd = tau
-        clipped = tau.clip(self.torque_low, self.torque_high)
-        self.clipped_steps += bool((clipped != tau).any())
-        self.tau_applied = clipped
-        return clipped
+            clipped, tau = None, np.zeros(self.n)
+        if clipped is None:
+            self.tau_cmd = tau
+            self.tau_applied = np.minimum(np.maximum(tau, self.torque_low), self.torque_high)  # np.clip, cheaper
+            clipped = bool((self.tau_applied != tau).any())
+        self.clipped_steps += clipped
+        return self.tau_applied
 
 
 def _as_slice(ids: np.ndarray) -> slice | np.ndarray:

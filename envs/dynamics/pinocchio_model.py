@@ -12,6 +12,7 @@ Units are SI throughout: m, rad, kg, s, N·m.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mujoco
@@ -19,7 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from impedance_gym.control.terms import EndEffectorKinematics, ModelTerms
-from impedance_gym.envs.dynamics.mujoco_model import smooth_dry_friction
+from impedance_gym.envs.dynamics.mujoco_model import FRICTION_VELOCITY
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -62,7 +63,10 @@ class PinocchioArm:
         self.frictionloss = np.array(frictionloss, dtype=float)
         self.n = n
         self._zeros = np.zeros(n)
-        self._upper = np.triu_indices(n, 1)
+        # Per-call constants (compute runs at 500 Hz): the strict lower triangle, diag(armature), 0.01 rad/s.
+        self._lower = np.tril(np.ones((n, n), dtype=bool), -1)
+        self._rotor = np.diag(self.armature)
+        self._friction_velocity = np.full(n, FRICTION_VELOCITY)
 
     def compute(self, q: np.ndarray, qd: np.ndarray) -> tuple[ModelTerms, EndEffectorKinematics]:
         """Model terms and end-effector kinematics at joint positions ``q`` and velocities ``qd``.
@@ -90,16 +94,15 @@ class PinocchioArm:
         qd = np.asarray(qd, dtype=float)
         if q.shape != (self.n,) or qd.shape != (self.n,):
             raise ValueError(f"q and qd must have shape ({self.n},), got {q.shape} and {qd.shape}")
-        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+        if not (_all_finite(q) and _all_finite(qd)):
             raise ValueError("q and qd must be finite")
         model, data, fid = self.model, self.data, self.frame_id
 
-        mass = pin.crba(model, data, q)  # upper triangle only
-        mass = mass.copy()
-        mass[self._upper[1], self._upper[0]] = mass[self._upper]
-        mass[np.diag_indices(self.n)] += self.armature
+        upper = pin.crba(model, data, q)  # upper triangle only
+        mass = upper + self._rotor
+        np.copyto(mass, upper.T, where=self._lower)
         bias = pin.nonLinearEffects(model, data, q, qd).copy()
-        friction = self.damping * qd + smooth_dry_friction(self.frictionloss, qd)
+        friction = self.damping * qd + self.frictionloss * np.tanh(qd / self._friction_velocity)  # smooth_dry_friction
 
         # Placements, velocities and (qdd = 0) accelerations of all joints, then the site frame.
         pin.forwardKinematics(model, data, q, qd, self._zeros)
@@ -114,6 +117,11 @@ class PinocchioArm:
             jacobian_dot_qd=accel.vector.copy(),
         )
         return ModelTerms(mass_matrix=mass, bias=bias, friction=friction), kin
+
+
+def _all_finite(values: np.ndarray) -> bool:
+    """``np.isfinite(values).all()``, cheaply when true (the dot product is finite unless it overflows)."""
+    return math.isfinite(values.dot(values)) or bool(np.isfinite(values).all())
 
 
 def _joint_model(axis: np.ndarray) -> pin.JointModel:

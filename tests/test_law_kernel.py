@@ -1,0 +1,85 @@
+"""The compiled Cartesian law (envs/law_kernel.py) against the reference law and trajectory (control/)."""
+
+import numpy as np
+import pytest
+
+from impedance_gym.control import (
+    EndEffectorKinematics,
+    ImpedanceGains,
+    ModelTerms,
+    NullSpacePosture,
+    cartesian_impedance_torque,
+    so3_exp,
+)
+from impedance_gym.control.trajectory import CartesianSegment
+from impedance_gym.envs.law_kernel import FACTORISATION_FAILED, NOT_FINITE, OK, cartesian_torque
+
+
+def random_spd(n, rng, low, high):
+    q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    return q @ np.diag(rng.uniform(low, high, n)) @ q.T
+
+
+def random_problem(rng, n=7):
+    model = ModelTerms(random_spd(n, rng, 0.5, 5.0), rng.normal(size=n), rng.normal(size=n))
+    kinematics = EndEffectorKinematics(
+        rng.normal(size=3), so3_exp(rng.normal(size=3)), rng.normal(size=(6, n)), rng.normal(size=6)
+    )
+    start_rotation = so3_exp(0.3 * rng.normal(size=3)) @ kinematics.rotation
+    # An angle near pi exercises so3_log's third branch.
+    turn = rng.normal(size=3)
+    turn *= (np.pi - 1e-6 if rng.uniform() < 0.3 else 0.5) / np.linalg.norm(turn)
+    segment = CartesianSegment(
+        kinematics.position + 0.1 * rng.normal(size=3), start_rotation,
+        kinematics.position + 0.1 * rng.normal(size=3), so3_exp(turn) @ start_rotation, 0.05, rng.normal(size=6),
+    )  # fmt: skip
+    gains = ImpedanceGains(random_spd(6, rng, 100, 1000), random_spd(6, rng, 5, 50), random_spd(6, rng, 0.5, 5))
+    posture = NullSpacePosture(rng.normal(size=n), np.full(n, 25.0), np.full(n, 10.0))
+    q, qd = rng.normal(size=(2, n))
+    return q, qd, kinematics, segment, gains, model, rng.normal(size=6), posture
+
+
+def run_kernel(q, qd, kinematics, segment, gains, model, wrench, posture, elapsed, low, high):
+    tau, clipped_tau = np.empty(len(q)), np.empty(len(q))
+    status, clipped = cartesian_torque(
+        q, qd, model.mass_matrix, model.bias, model.friction, kinematics.jacobian, kinematics.jacobian_dot_qd,
+        kinematics.position, kinematics.rotation, segment.sample_knots, segment.start_rotation, segment.skew_start,
+        segment.skew2_start, segment.duration, elapsed, gains.stiffness, gains.damping, gains.inertia_inv, wrench,
+        posture.position, posture.stiffness, posture.damping, low, high, tau, clipped_tau,
+    )  # fmt: skip
+    return status, clipped, tau, clipped_tau
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_kernel_equals_the_reference_law_on_its_trajectory_sample(seed):
+    rng = np.random.default_rng(seed)
+    q, qd, kin, segment, gains, model, wrench, posture = random_problem(rng)
+    for elapsed in (0.0, 0.013, 0.05, 0.08):  # start, inside, end, past the end (held goal)
+        reference = cartesian_impedance_torque(q, qd, kin, segment.sample(elapsed), gains, model, wrench, posture)
+        limit = np.full(7, np.inf)
+        status, clipped, tau, clipped_tau = run_kernel(q, qd, kin, segment, gains, model, wrench, posture, elapsed,
+                                                       -limit, limit)  # fmt: skip
+        assert status == OK and not clipped
+        np.testing.assert_allclose(tau, reference, rtol=1e-9, atol=1e-9 * np.abs(reference).max())
+        np.testing.assert_array_equal(clipped_tau, tau)
+        low, high = np.full(7, -1.0), np.full(7, 1.0)
+        status, clipped, tau, clipped_tau = run_kernel(q, qd, kin, segment, gains, model, wrench, posture, elapsed,
+                                                       low, high)  # fmt: skip
+        np.testing.assert_array_equal(clipped_tau, np.clip(tau, low, high))
+        assert clipped == bool((np.clip(tau, low, high) != tau).any())
+
+
+def test_kernel_defers_singular_and_non_finite_cases():
+    rng = np.random.default_rng(0)
+    q, qd, kin, segment, gains, model, wrench, posture = random_problem(rng)
+    limit = np.full(7, 80.0)
+    singular = kin._replace(jacobian=np.vstack((kin.jacobian[:5], kin.jacobian[:1])))  # two equal task rows
+    assert run_kernel(q, qd, singular, segment, gains, model, wrench, posture, 0.01, -limit, limit)[0] == (
+        FACTORISATION_FAILED
+    )
+    bad_mass = model._replace(mass_matrix=-model.mass_matrix)
+    assert run_kernel(q, qd, kin, segment, gains, bad_mass, wrench, posture, 0.01, -limit, limit)[0] == (
+        FACTORISATION_FAILED
+    )
+    bad_wrench = np.full(6, np.nan)
+    assert run_kernel(q, qd, kin, segment, gains, model, bad_wrench, posture, 0.01, -limit, limit)[0] == NOT_FINITE
