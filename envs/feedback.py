@@ -12,6 +12,7 @@ import collections
 import dataclasses
 
 import mujoco
+import numba
 import numpy as np
 
 from impedance_gym.control.so3 import cross3
@@ -141,8 +142,10 @@ class ForceTorqueSensorFeedback:
         self._vel = np.zeros(6)
         self.tool_mass = float(model.body_subtreemass[self.body_id])
         self._compute_tool_inertia()
-        self._tool_com_local = tuple(self.tool_com_local.tolist())
-        self._tool_inertia_rows = tuple(self.tool_inertia_local.reshape(9).tolist())
+        # Views read at every physics step, fetched once (MjData buffers stay put).
+        self._sensordata = data.sensordata
+        self._site_rotation, self._site_position = data.site_xmat[self.site_id], data.site_xpos[self.site_id]
+        self._body_rotation, self._body_position = data.xmat[self.body_id], data.xpos[self.body_id]
         # Without imperfections the reading is the sensor data itself, read in one index.
         self._plain = not (self._noisy or self._biased or self._alpha < 1.0 or self.realism.delay_steps)
         force_adr, torque_adr = self._force_adr, self._torque_adr
@@ -191,57 +194,75 @@ class ForceTorqueSensorFeedback:
 
     def measure(self, ee_position: np.ndarray) -> np.ndarray:
         """Compensated wrench the robot exerts on the environment at ``ee_position`` (3,), world, shape (6,)."""
-        # Scalar arithmetic on 3-vectors (tuples): at 500 Hz it costs a fifth of the same in numpy calls.
         m, d = self.model, self.data
-        if self._plain:
-            reading = d.sensordata[self._reading_adr].tolist()
-        else:
-            reading = self.raw_reading().tolist()
-        # MuJoCo's force/torque sensor reads the wrench the parent exerts on the tool, in the site frame.
-        site = d.site_xmat[self.site_id].tolist()
-        force_on_tool = _rotate(site, reading[0:3])
-        torque_on_tool = _rotate(site, reading[3:6])
-        rotation = d.xmat[self.body_id].tolist()
+        reading = self._sensordata[self._reading_adr] if self._plain else self.raw_reading()
         mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_XBODY, self.body_id, self._acc, 0)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, self.body_id, self._vel, 0)
-        acc, vel = self._acc.tolist(), self._vel.tolist()
-        alpha, accel_origin, omega = acc[0:3], acc[3:6], vel[0:3]  # accel_origin includes -gravity
-        com_offset = _rotate(rotation, self._tool_com_local)
-        accel_com = _add(_add(accel_origin, _cross(alpha, com_offset)), _cross(omega, _cross(omega, com_offset)))
-        # Euler's equation in the body frame, where the tool inertia is constant.
-        alpha_body, omega_body = _rotate_back(rotation, alpha), _rotate_back(rotation, omega)
-        inertia = self._tool_inertia_rows
-        momentum_rate = _add(_rotate(inertia, alpha_body), _cross(omega_body, _rotate(inertia, omega_body)))
-        sensor_position = d.site_xpos[self.site_id].tolist()
-        mass = self.tool_mass
-        tool_force = (mass * accel_com[0], mass * accel_com[1], mass * accel_com[2])
-        lever = _sub(_add(d.xpos[self.body_id].tolist(), com_offset), sensor_position)
-        tool_torque = _add(_cross(lever, tool_force), _rotate(rotation, momentum_rate))
-        force = _sub(force_on_tool, tool_force)
-        torque = _add(_sub(torque_on_tool, tool_torque), _cross(_sub(sensor_position, ee_position.tolist()), force))
-        return np.array(force + torque)
+        wrench = np.empty(6)
+        _compensate(
+            reading, self._site_rotation, self._body_rotation, self._acc, self._vel, self.tool_com_local,
+            self.tool_inertia_local, self.tool_mass, self._body_position, self._site_position, ee_position, wrench,
+        )  # fmt: skip
+        return wrench
 
 
-# 3-vector helpers for ForceTorqueSensorFeedback.measure: tuples of floats, 3x3 matrices as 9 row-major floats.
+@numba.njit(cache=True)
+def _compensate(
+    reading, site_rotation, body_rotation, acc, vel, com_local, inertia_local, mass,
+    body_position, sensor_position, ee_position, out,
+):  # fmt: skip
+    """The tool-load compensation of :meth:`ForceTorqueSensorFeedback.measure`, compiled (it runs at 500 Hz).
+
+    Args: the reading [f; t] in the site frame (6,); the site's and the sensor body's rotation,
+    row-major (9,); the body's ``mj_objectAcceleration`` [alpha; a_origin - g] and
+    ``mj_objectVelocity`` [omega; v] (6,), world frame; the tool's centre of mass (3,) and inertia
+    about it (3, 3) in the body frame, its mass; the body origin, sensor site and end-effector
+    positions (3,), world. Writes the wrench the robot exerts on the environment at the end-effector
+    point, world frame, into ``out`` (6,).
+    """
+    site, rotation = site_rotation, body_rotation
+    # MuJoCo's force/torque sensor reads the wrench the parent exerts on the tool, in the site frame.
+    force_on_tool, torque_on_tool = _rotate(site, reading[:3]), _rotate(site, reading[3:])
+    alpha, accel_origin, omega = acc[:3], acc[3:], vel[:3]  # accel_origin includes -gravity
+    com_offset = _rotate(rotation, com_local)
+    accel_com = accel_origin + _cross(alpha, com_offset) + _cross(omega, _cross(omega, com_offset))
+    # Euler's equation in the body frame, where the tool inertia is constant.
+    alpha_body, omega_body = _rotate_back(rotation, alpha), _rotate_back(rotation, omega)
+    inertia = inertia_local.reshape(9)
+    momentum_rate = _rotate(inertia, alpha_body) + _cross(omega_body, _rotate(inertia, omega_body))
+    tool_force = mass * accel_com
+    tool_torque = _cross(body_position + com_offset - sensor_position, tool_force) + _rotate(rotation, momentum_rate)
+    force = force_on_tool - tool_force
+    torque = torque_on_tool - tool_torque + _cross(sensor_position - ee_position, force)
+    out[:3] = force
+    out[3:] = torque
+
+
+# 3-vector helpers of _compensate; 3x3 matrices as 9 row-major floats.
+@numba.njit(cache=True, inline="always")
 def _rotate(r, v):
     """``R v``."""
-    x, y, z = v
-    return (r[0] * x + r[1] * y + r[2] * z, r[3] * x + r[4] * y + r[5] * z, r[6] * x + r[7] * y + r[8] * z)
+    out = np.empty(3)
+    out[0] = r[0] * v[0] + r[1] * v[1] + r[2] * v[2]
+    out[1] = r[3] * v[0] + r[4] * v[1] + r[5] * v[2]
+    out[2] = r[6] * v[0] + r[7] * v[1] + r[8] * v[2]
+    return out
 
 
+@numba.njit(cache=True, inline="always")
 def _rotate_back(r, v):
     """``R^T v``."""
-    x, y, z = v
-    return (r[0] * x + r[3] * y + r[6] * z, r[1] * x + r[4] * y + r[7] * z, r[2] * x + r[5] * y + r[8] * z)
+    out = np.empty(3)
+    out[0] = r[0] * v[0] + r[3] * v[1] + r[6] * v[2]
+    out[1] = r[1] * v[0] + r[4] * v[1] + r[7] * v[2]
+    out[2] = r[2] * v[0] + r[5] * v[1] + r[8] * v[2]
+    return out
 
 
+@numba.njit(cache=True, inline="always")
 def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _add(a, b):
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
-
-
-def _sub(a, b):
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+    out = np.empty(3)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out

@@ -83,3 +83,29 @@ def test_kernel_defers_singular_and_non_finite_cases():
     )
     bad_wrench = np.full(6, np.nan)
     assert run_kernel(q, qd, kin, segment, gains, model, bad_wrench, posture, 0.01, -limit, limit)[0] == NOT_FINITE
+
+
+def test_compiled_tool_load_compensation_equals_its_numpy_form():
+    """feedback._compensate against the same rigid-body algebra written with numpy."""
+    from impedance_gym.envs.feedback import _compensate
+
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        site, body = so3_exp(rng.normal(size=3)), so3_exp(rng.normal(size=3))
+        reading, acc, vel = rng.normal(size=(3, 6))
+        com_local, body_position, sensor_position, ee_position = rng.normal(size=(4, 3))
+        inertia_local, mass = random_spd(3, rng, 0.001, 0.01), 0.7
+        out = np.empty(6)
+        _compensate(reading, site.reshape(9), body.reshape(9), acc, vel, com_local, inertia_local, mass,
+                    body_position, sensor_position, ee_position, out)  # fmt: skip
+        force_on_tool, torque_on_tool = reading.reshape(2, 3) @ site.T
+        alpha, accel_origin, omega = acc[:3], acc[3:], vel[:3]
+        com = body @ com_local
+        accel_com = accel_origin + np.cross(alpha, com) + np.cross(omega, np.cross(omega, com))
+        alpha_b, omega_b = body.T @ alpha, body.T @ omega
+        momentum_rate = inertia_local @ alpha_b + np.cross(omega_b, inertia_local @ omega_b)
+        tool_force = mass * accel_com
+        tool_torque = np.cross(body_position + com - sensor_position, tool_force) + body @ momentum_rate
+        force = force_on_tool - tool_force
+        torque = torque_on_tool - tool_torque + np.cross(sensor_position - ee_position, force)
+        np.testing.assert_allclose(out, np.concatenate((force, torque)), rtol=1e-12, atol=1e-12)
