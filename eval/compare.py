@@ -5,11 +5,17 @@ A :class:`Configuration` is a policy plus how to build its env:
 * ``agent`` — a trained agent (:func:`impedance_gym.policies.load`: a shipped
   name or a run/agent folder) with its own gains (variable or fixed, as trained);
 * ``agent`` with ``fixed_K`` — the same agent with its gain outputs replaced by
-  constants (:class:`~impedance_gym.policies.FixedGainsWrapper`: K* = ``fixed_K``,
-  the damping ratio and M* at the env's default fixed gains);
+  constants (:class:`~impedance_gym.policies.FixedGainsWrapper`: K* from
+  :func:`stiffness_vector`, the damping ratio and M* at the env's default fixed gains);
 * ``baseline`` — the task's scripted policy
   (:func:`~impedance_gym.policies.scripted_policy`) in a ``gains="fixed"`` env
-  with ``fixed_gains={"K": fixed_K}`` (the env's default when None).
+  with ``fixed_gains={"K": stiffness_vector(...)}`` (the env's default when None).
+
+``fixed_K`` is the stiffness of the first axis (N/m, or N·m/rad in joint
+space); every axis gets the env's default fixed K* scaled by the same factor,
+so a Cartesian level keeps the default ratio of rotational to translational
+stiffness. For an agent each axis is clipped to its ``gain_bounds`` (the
+wrapper can only hold gains within them); a baseline's fixed gains are not.
 
 Named fixed-stiffness levels (:func:`stiffness_levels`): ``medium`` is the
 env's default fixed K*, ``low`` a third of it and ``high`` three times it,
@@ -76,6 +82,20 @@ def default_fixed_stiffness(env: gym.Env) -> tuple[float, float, float]:
     layout = env.unwrapped.layout
     low, high = layout.bounds.K
     return float(layout.fixed.K[0]), float(low[0]), float(high[0])
+
+
+def stiffness_vector(env: gym.Env, first_axis: float, clip: bool) -> np.ndarray:
+    """Per-axis K* whose first axis is ``first_axis``: the env's default fixed K* scaled by one factor, (d,).
+
+    With ``clip``, each axis is clipped to the env's ``gain_bounds["K"]``.
+    """
+    layout = env.unwrapped.layout
+    default = np.asarray(layout.fixed.K, dtype=float)
+    values = default * (float(first_axis) / default[0])
+    if clip:
+        low, high = layout.bounds.K
+        values = np.clip(values, low, high)
+    return values
 
 
 def stiffness_levels(env: gym.Env, levels: list[str]) -> dict[str, float]:
@@ -153,7 +173,7 @@ def build(config: Configuration) -> tuple[Any, gym.Env]:
             default = env.unwrapped.layout.fixed
             variable = env.unwrapped.layout.variable_gains
             extra = {key: getattr(default, key) for key in ("damping_ratio", "M") if key in variable}
-            env = FixedGainsWrapper(env, K=config.fixed_K, **extra)
+            env = FixedGainsWrapper(env, K=stiffness_vector(env, config.fixed_K, clip=True), **extra)
         return agent, env
     if config.kind == "baseline":
         from impedance_gym.policies import scripted_policy
@@ -161,7 +181,12 @@ def build(config: Configuration) -> tuple[Any, gym.Env]:
         kwargs = dict(config.env_kwargs)
         kwargs["gains"] = "fixed"
         if config.fixed_K is not None:
-            kwargs["fixed_gains"] = {**kwargs.get("fixed_gains", {}), "K": config.fixed_K}
+            probe = gym.make(config.source, **kwargs)  # the default fixed gains the level scales
+            try:
+                stiffness = stiffness_vector(probe, config.fixed_K, clip=False)
+            finally:
+                probe.close()
+            kwargs["fixed_gains"] = {**kwargs.get("fixed_gains", {}), "K": stiffness.tolist()}
         env = gym.make(config.source, **kwargs)
         return scripted_policy(env), env
     raise ValueError(f"kind must be 'agent' or 'baseline', got {config.kind!r}")

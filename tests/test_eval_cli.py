@@ -169,3 +169,27 @@ def test_gains_category_of_each_configuration():
     assert Configuration("a", "agent", "dir", agent_gains="fixed").gains == "fixed (trained)"
     assert Configuration("a", "agent", "dir", fixed_K=300.0, agent_gains="variable_kd").gains == "fixed"
     assert Configuration("a", "baseline", UNIT_MASS).gains == "fixed"
+
+
+def test_a_cartesian_level_scales_every_axis_and_an_agents_is_clipped_to_the_bounds():
+    import gymnasium as gym
+
+    from impedance_gym.eval.compare import build, stiffness_vector
+
+    env = gym.make("impedance_gym/Reach-v0", gains="variable_kd")
+    layout = env.unwrapped.layout
+    default, high = np.asarray(layout.fixed.K), layout.bounds.K[1]
+    factor = 1.5 * high[0] / default[0]  # past the upper bound on the first axis
+    assert np.all(default * factor > high), "pick a factor that needs the clip"
+    np.testing.assert_allclose(stiffness_vector(env, factor * default[0], clip=False), default * factor)
+    np.testing.assert_allclose(stiffness_vector(env, factor * default[0], clip=True), high)
+    # the rotational axes keep the default ratio to the translational ones (a scalar K* would break their bounds)
+    half = stiffness_vector(env, 0.5 * default[0], clip=True)
+    np.testing.assert_allclose(half[3:] / half[:3], default[3:] / default[:3])
+    env.close()
+    # the scripted baseline at a level: the fixed gains in force are the scaled default on every axis, unclipped
+    policy, baseline_env = build(Configuration("b", "baseline", "impedance_gym/Reach-v0", fixed_K=2 * default[0]))
+    obs, _ = baseline_env.reset(seed=0)
+    info = baseline_env.step(policy.predict(obs)[0])[4]
+    np.testing.assert_allclose(info["K"], 2 * default)
+    baseline_env.close()
