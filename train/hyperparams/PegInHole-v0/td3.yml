@@ -1,0 +1,29 @@
+# TD3 on impedance_gym/PegInHole-v0 (robosuite Panda, roughly 100 env steps per CPU-second per process),
+# as residual learning on the scripted insertion (impedance_gym.policies.ResidualWrapper, x0.2), like sac.yml.
+# TD3 rather than SAC here: residual SAC (sac.yml) fell from the script's 100 % success to 0 % within 10k
+# steps and had not recovered at 15k (its entropy-driven exploration is wide); TD3 explores with a small
+# Gaussian noise (0.1) around a deterministic policy, which keeps the insertion working while it learns.
+# hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_td3).
+# run: impedance-gym train's own settings, in environment steps summed over the envs.
+hyperparams:
+  n_timesteps: 30000
+  policy: MlpPolicy
+  n_envs: 2
+  normalize: dict(norm_obs=True, norm_reward=False)
+  env_wrapper:
+    - impedance_gym.policies.ResidualWrapper:
+        residual_scale: 0.2
+  learning_rate: 0.0003
+  buffer_size: 100000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 1
+  noise_type: normal
+  noise_std: 0.1
+  policy_kwargs: dict(net_arch=[256, 256])
+run:
+  eval_freq: 5000
+  n_eval_episodes: 10
+  checkpoint_freq: 10000
