@@ -5,6 +5,11 @@
 which runs once per physics step. It is measured on a live robosuite Panda
 (Lift, F/T feedback) held at a fixed state, for each space and model source,
 beside one raw ``mujoco.mj_step`` of the same compiled model.
+
+``--envs``: environment steps per second of each env (Cartesian ``variable_kd`` law, mujoco and
+pinocchio models) beside robosuite's stock OSC env of the same task and a raw ``mj_step`` loop of
+that task's scene; the ratios to the stock env, and the share of the CPU time the physics alone
+takes (the rest is the law, robosuite's per-policy-step bookkeeping and the env's own step).
 """
 
 from __future__ import annotations
@@ -144,15 +149,33 @@ def _stepper(env, rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -
     return step
 
 
+def _raw_name(task: str) -> str:
+    return f"raw mj_step loop ({task} scene, per policy step)"
+
+
+def _raw_policy_step(env) -> Callable[[], None]:
+    """``mj_step`` of a robosuite env's own model and data, as many as one policy step has (25 at 20 Hz)."""
+    import mujoco
+
+    model, data = env.sim.model._model, env.sim.data._data
+    substeps = round(env.control_timestep / env.model_timestep)
+
+    def raw_policy_step() -> None:
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+
+    return raw_policy_step
+
+
 def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = None) -> list[tuple[str, float, float]]:
     """Environment steps per wall-clock second and per CPU second of this process, each the median over
     ``rounds`` interleaved batches of ``steps`` random steps (CPU time is steadier on a loaded machine).
 
     Rows: each registered id with the Cartesian ``variable_kd`` law and the mujoco and pinocchio models,
-    robosuite's stock OSC env for the tasks it has, and a raw ``mj_step`` loop (in policy-step units).
+    robosuite's stock OSC env and a raw ``mj_step`` loop of its scene for the tasks robosuite has, and a
+    raw ``mj_step`` loop of the last robosuite model (in policy-step units).
     """
     import gymnasium as gym
-    import mujoco
 
     import impedance_gym  # noqa: F401
     from impedance_gym.envs import ENVIRONMENTS
@@ -183,18 +206,14 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
             name = f"robosuite {STOCK_TASKS[env_id]} (OSC_POSE, variable)"
             steppers[name] = _stepper(stock, rng, low, high)
             resets[name] = stock.reset
+            # The physics alone of this task's scene: what no controller or wrapper can beat.
+            steppers[_raw_name(STOCK_TASKS[env_id])] = _raw_policy_step(stock)
+            resets[_raw_name(STOCK_TASKS[env_id])] = stock.reset
     # Raw physics of the last robosuite model, converted to policy steps (25 physics steps each at 20 Hz).
     robosuite_envs = [e if hasattr(e, "sim") else getattr(e.unwrapped, "sim_env", None) for e in keep]
     raw_env = next((e for e in reversed(robosuite_envs) if e is not None), None)
     if raw_env is not None:
-        model, data = raw_env.sim.model._model, raw_env.sim.data._data
-        substeps = round(raw_env.control_timestep / raw_env.model_timestep)
-
-        def raw_policy_step() -> None:
-            for _ in range(substeps):
-                mujoco.mj_step(model, data)
-
-        steppers["raw mj_step loop (same model, per policy step)"] = raw_policy_step
+        steppers["raw mj_step loop (same model, per policy step)"] = _raw_policy_step(raw_env)
         resets["raw mj_step loop (same model, per policy step)"] = raw_env.reset
     rates: dict[str, list[float]] = {name: [] for name in steppers}
     cpu_rates: dict[str, list[float]] = {name: [] for name in steppers}
@@ -212,19 +231,23 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
 
 
 def format_env_table(rows: list[tuple[str, float, float]]) -> str:
-    """Table of steps/s (wall, CPU) with each of our envs' ratio to robosuite's stock env of the same task."""
+    """Table of steps/s (wall, CPU) with each of our envs' ratio to robosuite's stock env of the same task,
+    and the share of the CPU time that the physics alone takes (the raw ``mj_step`` loop of the scene)."""
     by_name = {name: (rate, cpu) for name, rate, cpu in rows}
     lines = [
-        "| environment | steps/s | steps per CPU-s | vs stock (wall) | vs stock (CPU) |",
-        "|---|---:|---:|---:|---:|",
+        "| environment | steps/s | steps per CPU-s | vs stock (wall) | vs stock (CPU) | physics share (CPU) |",
+        "|---|---:|---:|---:|---:|---:|",
     ]
     for name, rate, cpu in rows:
-        ratios = ("", "")
+        ratios, share = ("", ""), ""
         for env_id, task in STOCK_TASKS.items():
             stock = by_name.get(f"robosuite {task} (OSC_POSE, variable)")
+            raw = by_name.get(_raw_name(task))
             if name.startswith(env_id) and stock:
                 ratios = (f"{rate / stock[0]:.2f}x", f"{cpu / stock[1]:.2f}x")
-        lines.append(f"| {name} | {rate:.1f} | {cpu:.1f} | {ratios[0]} | {ratios[1]} |")
+            if raw and (name.startswith(env_id) or name == f"robosuite {task} (OSC_POSE, variable)"):
+                share = f"{cpu / raw[1]:.0%}"
+        lines.append(f"| {name} | {rate:.1f} | {cpu:.1f} | {ratios[0]} | {ratios[1]} | {share} |")
     return "\n".join(lines)
 
 
