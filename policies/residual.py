@@ -75,3 +75,4 @@ class ResidualWrapper(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(combined)
         self._obs = obs
         return obs, reward, terminated, truncated, info
+

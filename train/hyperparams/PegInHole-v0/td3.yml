@@ -1,18 +1,20 @@
 # TD3 on impedance_gym/PegInHole-v0 (robosuite Panda, roughly 100 env steps per CPU-second per process),
 # as residual learning on the scripted insertion (impedance_gym.policies.ResidualWrapper, x0.2), like sac.yml.
 # TD3 rather than SAC here: residual SAC (sac.yml) fell from the script's 100 % success to 0 % within 10k
-# steps and had not recovered at 15k (its entropy-driven exploration is wide); TD3 explores with a small
-# Gaussian noise (0.1) around a deterministic policy, which keeps the insertion working while it learns.
+# steps and had not recovered at 15k. TD3 explores with a small Gaussian noise (0.1) around a deterministic
+# actor that starts at the zero action (ZeroResidualTD3Policy: the script itself), with the trajectory
+# correction scaled down to x0.05 (0.5 mm per step): a first TD3 run with a random initial actor and x0.2
+# output erratic actions of about ±0.5 after 5k steps and 0 % success.
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_td3).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
 hyperparams:
   n_timesteps: 30000
-  policy: MlpPolicy
+  policy: impedance_gym.policies.residual_td3.ZeroResidualTD3Policy
   n_envs: 2
   normalize: dict(norm_obs=True, norm_reward=False)
   env_wrapper:
     - impedance_gym.policies.ResidualWrapper:
-        residual_scale: 0.2
+        residual_scale: 0.05
   learning_rate: 0.0003
   buffer_size: 100000
   batch_size: 256
