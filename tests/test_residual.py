@@ -100,3 +100,22 @@ def test_the_contact_task_baselines_act_validly(env_id):
         assert np.all(np.abs(action) <= 1.0)
         obs, *_ = env.step(action)
     env.close()
+
+
+def test_the_zero_residual_td3_policy_starts_at_the_baseline_and_can_learn(pair):
+    import torch
+    from stable_baselines3 import TD3
+
+    from impedance_gym.policies.residual_td3 import ZeroResidualTD3Policy
+
+    wrapped, _ = pair
+    model = TD3(ZeroResidualTD3Policy, wrapped, policy_kwargs={"net_arch": [8]}, device="cpu", seed=0)
+    obs, _ = wrapped.reset(seed=0)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], 0.0)
+    for net in (model.actor, model.actor_target):
+        assert not any(torch.count_nonzero(p) for p in net.mu[-2].parameters())
+    # the gradient through the zero layer is not zero: one actor step moves the action
+    batch = torch.as_tensor(obs[None])
+    loss = -model.critic.q1_forward(batch, model.actor(batch)).mean()
+    loss.backward()
+    assert torch.count_nonzero(model.actor.mu[-2].weight.grad) > 0
