@@ -45,6 +45,7 @@ from impedance_gym.eval.statistics import (
     RLIABLE_METRICS,
     Verdict,
     improvement_table,
+    json_safe,
     summarize,
     verdicts,
 )
@@ -255,18 +256,6 @@ def render(blocks: list[tuple[str, Any]]) -> tuple[str, str]:
     return "\n\n".join(md) + "\n", page
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        return _json_safe(value.item())
-    return value
-
-
 def run_eval(
     env_id: str,
     agents: list[str],
@@ -346,7 +335,7 @@ def run_eval(
                                           reps, results)  # fmt: skip
     if guard:
         extra_blocks = passivity_guard.guard_section(table, records, configs, reps, results) + extra_blocks
-    (out / "results.json").write_text(json.dumps(_json_safe(results), indent=1, default=str))
+    (out / "results.json").write_text(json.dumps(json_safe(results), indent=1, default=str))
     markdown, page = render(report_blocks(settings, configs, summary, improvement, reference, found) + extra_blocks)
     (out / "report.md").write_text(markdown)
     (out / "report.html").write_text(page)

@@ -52,7 +52,7 @@ import pandas as pd
 from impedance_gym.envs.feedback import SensorRealism
 from impedance_gym.eval.compare import Configuration, evaluate
 from impedance_gym.eval.metrics import METRICS
-from impedance_gym.eval.statistics import DEFAULT_REPS, Verdict, bootstrap_mean_ci, verdicts
+from impedance_gym.eval.statistics import DEFAULT_REPS, Verdict, bootstrap_mean_ci, json_safe, verdicts
 
 SWEEP_METRICS = ("success", "peak_force", "return")
 """Metrics summarised and judged at each sweep point."""
@@ -563,7 +563,7 @@ def write_robustness(
         "summary": summary.to_dict(orient="records"),
         "plots": plots,
     }
-    (out / "robustness.json").write_text(json.dumps(_json_safe(results), indent=1, default=str))
+    (out / "robustness.json").write_text(json.dumps(json_safe(results), indent=1, default=str))
     return results
 
 
@@ -590,18 +590,6 @@ def _verdict_json(verdict: SweepVerdict) -> dict[str, Any]:
         "sentence": verdict.sentence,
         "points": points,
     }
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        return _json_safe(value.item())
-    return value
 
 
 def report_blocks(results: Mapping[str, Any], sweeps: Sequence[Sweep]) -> list[tuple[str, Any]]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -207,3 +208,16 @@ def verdicts(summary: pd.DataFrame, gains_of: dict[str, str]) -> list[Verdict]:
             sentence += " Fixed gains are best here."
         out.append(Verdict(name, best["label"], not ties, ties, sentence))
     return out
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with NaN and infinity as None and numpy scalars as Python ones, recursively (for strict JSON)."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        return json_safe(value.item())
+    return value
