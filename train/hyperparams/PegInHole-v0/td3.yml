@@ -5,6 +5,10 @@
 # actor that starts at the zero action (ZeroResidualTD3Policy: the script itself), with the trajectory
 # correction scaled down to x0.05 (0.5 mm per step): a first TD3 run with a random initial actor and x0.2
 # output erratic actions of about ±0.5 after 5k steps and 0 % success.
+# Measured with this file (seed 0): the same collapse. The first 1000 (uniformly random) steps succeed in
+# most episodes, then, once the actor trains, training returns fall to about -30 and the evaluation at 5k
+# steps has 0 % success (return 17 with fixed gains, -33 with variable_kd): the actor saturates towards
+# actions the young critic overrates. The shipped PegInHole agents come from sac.yml instead.
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_td3).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
 hyperparams:
