@@ -17,7 +17,7 @@ import yaml
 
 import impedance_gym.policies as policies
 from impedance_gym.envs import ENVIRONMENTS
-from impedance_gym.policies.artifacts import algo_class, env_wrappers
+from impedance_gym.policies.artifacts import algo_class, env_wrappers, read_snapshot
 from impedance_gym.train import config as config_module
 from impedance_gym.train.algos import algo_kwargs, normalize_kwargs
 from impedance_gym.train.config import ALGOS, RunSettings, read_config, read_hyperparams_file, resolve_config
@@ -495,6 +495,14 @@ def test_export_ships_model_config_command_and_learning_curve(tmp_path, finished
     ]
     assert (dest / "learning_curve.png").read_bytes()[:8] == PNG
     assert (dest / "model.zip").stat().st_size < 1_000_000
+    # the shipped zip acts exactly like the run's best snapshot, without the optimisers' moments
+    best = result.out / "best" / read_snapshot(result.out / "best")["files"]["model"]
+    original, shipped = algo_class("ppo").load(best), algo_class("ppo").load(dest / "model.zip")
+    observations = np.random.default_rng(0).normal(size=(16, *original.observation_space.shape)).astype(np.float32)
+    np.testing.assert_array_equal(original.predict(observations, deterministic=True)[0],
+                                  shipped.predict(observations, deterministic=True)[0])  # fmt: skip
+    assert not shipped.policy.optimizer.state and original.policy.optimizer.state
+    assert (dest / "model.zip").stat().st_size < best.stat().st_size
     meta = json.loads((dest / "agent.json").read_text())
     assert meta["snapshot"] == "best" and meta["env_id"] == UNIT_MASS and meta["algo"] == "ppo"
     assert yaml.safe_load((dest / "config.yaml").read_text()) == config.to_dict()

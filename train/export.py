@@ -2,7 +2,8 @@
 
 An exported agent folder holds::
 
-    model.zip           the policy (the run's best snapshot by default)
+    model.zip           the policy (the run's best snapshot by default), without its optimisers' moments
+                        (for acting, not for resuming: a third to half the size)
     vecnormalize.pkl    its observation normalisation (only if the run normalised)
     config.yaml         the run's full configuration
     command.txt         the command(s) that made it
@@ -22,8 +23,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
-from impedance_gym.policies.artifacts import pretrained_root, read_snapshot
+from impedance_gym.policies.artifacts import algo_class, pretrained_root, read_snapshot
 from impedance_gym.train.config import read_config
 from impedance_gym.train.exceptions import MissingCheckpointError, TrainingError
 from impedance_gym.train.run import RunLayout
@@ -104,6 +106,21 @@ def plot_learning_curve(run_dir: Path | str, png: Path | str, window: int = 20) 
     return png
 
 
+def save_for_acting(algo: str, source: Path, dest: Path) -> None:
+    """Save the model in ``source`` as ``dest`` with its optimisers' per-parameter state (Adam's moments) cleared.
+
+    Predictions are unchanged (the parameters are the same); SB3's ``load`` still finds every optimiser.
+    """
+    model = algo_class(algo).load(source, device="cpu")
+    for name in model._get_torch_save_params()[0]:
+        holder = model
+        for part in name.split("."):
+            holder = getattr(holder, part)
+        if isinstance(holder, torch.optim.Optimizer):
+            holder.state.clear()
+    model.save(dest)
+
+
 def export_run(
     run_dir: Path | str, name: str, dest_root: Path | str | None = None, snapshot: str = "best", overwrite: bool = False
 ) -> Path:
@@ -139,13 +156,13 @@ def export_run(
             raise FileExistsError(f"{dest} exists; pass overwrite=True (--overwrite) to replace it")
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
-    shutil.copyfile(source / pointer["files"]["model"], dest / AGENT_MODEL)
+    config = read_config(layout.config)
+    save_for_acting(config.algo, source / pointer["files"]["model"], dest / AGENT_MODEL)
     if "vecnormalize" in pointer["files"]:
         shutil.copyfile(source / pointer["files"]["vecnormalize"], dest / AGENT_NORMALIZE)
     for path in (layout.config, layout.command, layout.provenance):
         if path.is_file():
             shutil.copyfile(path, dest / path.name)
-    config = read_config(layout.config)
     meta: dict[str, Any] = {
         "name": name,
         "snapshot": snapshot,
