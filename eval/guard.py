@@ -9,8 +9,12 @@ with, :func:`impedance_gym.eval.compare.build`). Both run on the same
 episodes, so :func:`guard_comparison` compares them pairwise: success, peak
 force and energy, each guard off against on, with the 95 % bootstrap CIs of
 :mod:`impedance_gym.eval.statistics` and the paired difference (on - off,
-matched by seed and episode) with its own bootstrap CI. A change is called
-significant by the evaluation's rule: the two means' CIs do not overlap.
+matched by seed and episode) with its own bootstrap CI. Because the
+episodes are paired, a change is called significant when the paired
+difference's CI excludes zero *and* the difference is at least
+:data:`MIN_RELATIVE_EFFECT` of the unguarded mean (a 0.002 N change in a
+77 N peak is real but means nothing). The unpaired rule (the two means' CIs
+do not overlap) misses consistent changes that episode-to-episode spread hides.
 """
 
 from __future__ import annotations
@@ -34,6 +38,10 @@ GUARD_KWARGS: dict[str, Any] = {"passivity": "tank"}
 
 GUARD_METRICS = ("success", "peak_force", "energy")
 """Metrics the guard section compares."""
+
+
+MIN_RELATIVE_EFFECT = 0.01
+"""Smallest change, as a fraction of the unguarded mean's magnitude, that the guard comparison calls significant."""
 
 
 def guard_problem(env_id: str) -> str:
@@ -112,7 +120,9 @@ def guard_comparison(
             m_off, lo_off, hi_off, n_off = bootstrap_mean_ci(values_off, reps)
             m_on, lo_on, hi_on, n_on = bootstrap_mean_ci(values_on, reps)
             d, d_lo, d_hi, n_d = bootstrap_mean_ci(difference, reps)
-            significant = bool(n_off and n_on and (hi_on < lo_off or hi_off < lo_on))
+            significant = bool(
+                n_d and (d_lo > 0 or d_hi < 0) and abs(d) >= MIN_RELATIVE_EFFECT * abs(m_off)
+            )
             rows.append(
                 dict(configuration=off, metric=metric, unit=METRICS[metric][0], off=m_off, off_low=lo_off,
                      off_high=hi_off, n_off=n_off, on=m_on, on_low=lo_on, on_high=hi_on, n_on=n_on, difference=d,
@@ -135,8 +145,9 @@ def guard_comparison(
         summary = "No configuration ran with the guard."
     elif not any(r["significant"] for r in rows):
         summary = (
-            "The passivity guard changes nothing significant: on no configuration does the CI of success, peak "
-            "force or energy with the tank separate from the one without it."
+            "The passivity guard changes nothing significant: on no configuration does the paired difference "
+            "(on - off) of success, peak force or energy have a CI that excludes zero and a size of at least "
+            f"{MIN_RELATIVE_EFFECT:.0%} of the unguarded mean."
         )
     else:
         hit = sorted({r["configuration"] for r in rows if r["significant"]})
@@ -156,8 +167,8 @@ def report_blocks(guard: dict[str, Any]) -> list[tuple[str, Any]]:
             "p",
             "Every configuration ran a second time with the energy tank on (passivity='tank', labelled '+tank'), "
             "on the same episodes. Means with 95 % bootstrap CIs; the paired difference is on - off per episode "
-            "(matched by seed and episode) with its bootstrap CI. A change is significant when the two means' CIs "
-            "do not overlap.",
+            "(matched by seed and episode) with its bootstrap CI. A change is significant when that paired CI "
+            f"excludes zero and the change is at least {MIN_RELATIVE_EFFECT:.0%} of the unguarded mean.",
         ),
         ("p", f"**{guard['summary']}**"),
     ]

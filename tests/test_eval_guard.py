@@ -87,6 +87,19 @@ def test_comparison_finds_a_significant_change_and_says_when_there_is_none():
     assert tank["a"]["ran_empty"] == 1.0 and tank["b"]["ran_empty"] == 0.0
     assert tank["b"]["final_energy"] == pytest.approx(0.3)
 
+    # spread across episodes larger than the change: the means' CIs overlap, the paired difference does not
+    rows = []
+    for label, shift in (("a", 0.0), ("a +tank", 2.0), ("b", 0.0), ("b +tank", 0.001)):
+        for episode in range(20):
+            spread = 20.0 * np.sin(3.0 * episode)
+            rows.append(dict(label=label, seed=0, episode=episode, success=1.0, peak_force=100.0 + spread + shift,
+                             energy=3.0))  # fmt: skip
+    paired = guard_comparison(pd.DataFrame(rows), records, configs, reps=300)
+    peak = {r["configuration"]: r for r in paired["rows"] if r["metric"] == "peak_force"}
+    assert peak["a"]["on_low"] < peak["a"]["off_high"], "the unpaired CIs overlap"
+    assert peak["a"]["significant"], "a consistent +2 N (2 % of 100 N) change is found by pairing"
+    assert not peak["b"]["significant"], "a consistent +0.001 N change is below the smallest relevant effect"
+
     same = table[table["label"].isin(["b", "b +tank"])]
     quiet = guard_comparison(same, records, configs, reps=300)
     assert quiet["summary"].startswith("The passivity guard changes nothing significant")
