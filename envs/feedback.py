@@ -154,8 +154,14 @@ class ForceTorqueSensorFeedback:
         self.reset()
 
     def _compute_tool_inertia(self) -> None:
-        """Tool centre of mass and inertia about it, in the sensor body's frame (from the current pose)."""
-        m, d = self.model, self.data
+        """Tool centre of mass and inertia about it, in the sensor body's frame, at the model's reference pose.
+
+        A fresh MjData at ``qpos0``, not the live state: the tool's finger joints make these depend on the
+        pose, and the live state at construction is whatever robosuite's first reset drew, which differed
+        between processes (and so did every rollout with F/T feedback, from its first physics step).
+        """
+        m = self.model
+        d = mujoco.MjData(m)
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         rotation_body = d.xmat[self.body_id].reshape(3, 3)

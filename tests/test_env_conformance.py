@@ -172,3 +172,35 @@ def test_diverging_simulation_ends_the_episode_with_a_flag(env):
     assert terminated and not truncated and info["sim_unstable"]
     obs, _ = env.reset(seed=0)
     assert np.isfinite(obs).all()
+
+
+ROLLOUT_DIGEST = """
+import hashlib, sys
+import gymnasium as gym
+import numpy as np
+import impedance_gym
+env = gym.make(sys.argv[1], ext_force_source="ft_sensor")
+env.reset(seed=7)
+env.action_space.seed(7)
+digest = hashlib.sha256()
+for _ in range(4):
+    obs, reward, *_ = env.step(env.action_space.sample())
+    digest.update(obs.tobytes())
+    digest.update(np.float64(reward).tobytes())
+print(digest.hexdigest())
+"""
+
+
+@pytest.mark.parametrize("env_id", ["impedance_gym/Door-v0", "impedance_gym/PegInHole-v0"])
+def test_a_seeded_rollout_is_bit_identical_in_another_process(env_id):
+    # Within one process two envs agreed while separate processes did not: the F/T tool model was computed
+    # from the pose robosuite's first reset drew. Evaluations in separate runs must meet the same episodes.
+    import subprocess
+    import sys
+
+    digests = {
+        subprocess.run([sys.executable, "-c", ROLLOUT_DIGEST, env_id], capture_output=True, text=True, check=True,
+                       timeout=300).stdout.strip()
+        for _ in range(2)
+    }  # fmt: skip
+    assert len(digests) == 1, digests
