@@ -1,6 +1,6 @@
 # impedance_gym: set-up, tests and the demonstration.
 #
-#   make demo    build .venv if needed, then push the simulated arm and plot its response (runs/demo/)
+#   make demo    build .venv if needed, then evaluate the shipped PegInHole agents against fixed gains (runs/demo/)
 #   make test    build .venv if needed, then ruff and the test suite
 #
 # Variables: PYTHON (interpreter that creates .venv, default python3), VENV, EXTRAS, MUJOCO_GL.
@@ -30,7 +30,7 @@ RAY_STAMP := $(VENV)/.impedance_gym-installed-ray
 
 help:
 	@echo "MUJOCO_GL=$${MUJOCO_GL:-<unset: libOSMesa missing, see make system-deps>}"
-	@echo "make demo         step-response demonstration -> runs/demo/ (creates .venv first)"
+	@echo "make demo         shipped PegInHole agents against fixed gains -> runs/demo/report.md (creates .venv first)"
 	@echo "make test         ruff check + pytest -n $(PYTEST_WORKERS) (creates .venv first)"
 	@echo "make bench        cost of one evaluation of the law vs one mj_step"
 	@echo "make lint         ruff check and ruff format --check"
