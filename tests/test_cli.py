@@ -2,22 +2,16 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 import subprocess
 import sys
 
 import pytest
+from helpers import run_cli
 
-
-def run_cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "impedance_gym.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        check=False,
-    )
+run_cli = functools.partial(run_cli, timeout=120.0)
 
 
 def test_help_lists_every_subcommand():

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import run_cli
 
 from impedance_gym.eval.compare import Configuration, evaluate, stiffness_levels
 from impedance_gym.eval.metrics import METRICS
@@ -17,10 +16,7 @@ UNIT_MASS = "impedance_gym/UnitMass-v0"
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
-def run_cli(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "impedance_gym.cli", *args], capture_output=True, text=True, timeout=timeout, check=False
-    )
+
 
 
 @pytest.fixture(scope="module")

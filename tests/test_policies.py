@@ -7,6 +7,7 @@ import shutil
 import gymnasium as gym
 import numpy as np
 import pytest
+from helpers import RandomPolicy
 
 import impedance_gym.policies as policies
 from impedance_gym.policies import (
@@ -25,13 +26,7 @@ from impedance_gym.train.run import train
 UNIT_MASS = "impedance_gym/UnitMass-v0"
 
 
-class RandomPolicy:
-    def __init__(self, space: gym.spaces.Box, seed: int = 0) -> None:
-        self.space = space
-        self.space.seed(seed)
 
-    def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        return self.space.sample(), None
 
 
 @pytest.fixture(scope="module")

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import run_cli
 
 from impedance_gym.envs.feedback import SensorRealism
 from impedance_gym.eval import robustness as rb
@@ -167,10 +166,7 @@ def test_run_sweeps_rejects_no_episodes():
 
 
 # -- end to end ----------------------------------------------------------------------------------------------------
-def run_cli(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "impedance_gym.cli", *args], capture_output=True, text=True, timeout=timeout, check=False
-    )
+
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from helpers import RandomPolicy, run_cli
 
 import impedance_gym.policies as policies
 from impedance_gym.envs import ENVIRONMENTS
@@ -41,15 +42,7 @@ TINY_PPO = {"n_steps": 128, "batch_size": 64, "n_epochs": 1}
 QUIET = {"eval_freq": 0, "checkpoint_freq": 0}
 
 
-def cli(*args: str, timeout: float = 300.0, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "impedance_gym.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        check=False,
-        **kwargs,
-    )
+
 
 
 def shipped_files() -> list[tuple[str, str]]:
@@ -358,7 +351,7 @@ def test_sigkill_loses_at_most_one_checkpoint_interval_and_resume_completes(tmp_
     assert 1000 <= saved < total and saved % every == 0
     assert reached - saved <= every  # at most one checkpoint interval is lost
 
-    resumed = cli("train", "--resume", "--out", str(out), timeout=300)
+    resumed = run_cli("train", "--resume", "--out", str(out), timeout=300)
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert f"resuming from {saved} steps, {total} steps in total" in resumed.stdout
     expected = saved + -(-(total - saved) // 256) * 256  # PPO collects whole rollouts of n_steps = 256
@@ -374,7 +367,7 @@ def test_sigkill_loses_at_most_one_checkpoint_interval_and_resume_completes(tmp_
 
 def test_cli_reach_smoke_run(tmp_path):
     out = tmp_path / "reach"
-    result = cli(
+    result = run_cli(
         "train",
         "--env",
         "impedance_gym/Reach-v0",
@@ -434,7 +427,7 @@ def _launch_args(out: Path) -> list[str]:
 
 def test_local_launcher_runs_one_job_per_seed_and_gains_mode(tmp_path):
     out = tmp_path / "grid"
-    result = cli(*_launch_args(out), "--seeds", "0", "1", "--gains", "fixed", "variable_kd", "--max-parallel", "2")
+    result = run_cli(*_launch_args(out), "--seeds", "0", "1", "--gains", "fixed", "variable_kd", "--max-parallel", "2")
     assert result.returncode == 0, result.stdout + result.stderr
     summary = json.loads((out / "jobs.json").read_text())
     assert [job["name"] for job in summary] == ["fixed_seed0", "fixed_seed1", "variable_kd_seed0", "variable_kd_seed1"]
@@ -450,7 +443,7 @@ def test_local_launcher_reports_failed_jobs(tmp_path):
     out = tmp_path / "grid"
     (out / "fixed_seed1").mkdir(parents=True)
     (out / "fixed_seed1" / "config.yaml").write_text("a run was here\n")  # the job refuses to overwrite it
-    result = cli(*_launch_args(out), "--seeds", "0", "1", "--gains", "fixed")
+    result = run_cli(*_launch_args(out), "--seeds", "0", "1", "--gains", "fixed")
     assert result.returncode == 1
     assert "fixed_seed0: ok" in result.stdout and "fixed_seed1: FAILED (exit 2" in result.stdout
     assert "already holds a run" in (out / "fixed_seed1" / "train.log").read_text()
@@ -514,10 +507,10 @@ def test_export_ships_model_config_command_and_learning_curve(tmp_path, finished
 
 def test_cli_export_and_the_curve_from_monitor_logs_alone(tmp_path, finished_run):
     _, result = finished_run
-    done = cli("train", "--export", "agent-a", "--out", str(result.out), "--export-to", str(tmp_path), timeout=60)
+    done = run_cli("train", "--export", "agent-a", "--out", str(result.out), "--export-to", str(tmp_path), timeout=60)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "agent-a" / "model.zip").is_file()
-    bad = cli("train", "--export", "../escape", "--out", str(result.out), "--export-to", str(tmp_path), timeout=60)
+    bad = run_cli("train", "--export", "../escape", "--out", str(result.out), "--export-to", str(tmp_path), timeout=60)
     assert bad.returncode == 2 and "agent name must be" in bad.stderr
     png = plot_learning_curve(result.out, tmp_path / "curve.png")
     assert png.read_bytes()[:8] == PNG
@@ -576,13 +569,7 @@ MARGIN_OVER_RANDOM = 50.0  # return; random actions score about -28
 SUCCESS_GAIN = 0.1  # success rate; the baseline succeeds in about 45 % of the episodes, the learned policy in 56-100 %
 
 
-class RandomPolicy:
-    def __init__(self, space: gym.spaces.Box, seed: int = 0) -> None:
-        self.space = space
-        self.space.seed(seed)
 
-    def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        return self.space.sample(), None
 
 
 @pytest.mark.slow
