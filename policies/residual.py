@@ -23,7 +23,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.control.exceptions import NonFiniteError, ShapeError
 from impedance_gym.policies.scripted import scripted_policy
 
 
@@ -47,7 +46,8 @@ class ResidualWrapper(gym.Wrapper):
             raise ValueError(f"residual_scale must be in (0, 2], got {residual_scale!r}")
         self.residual_scale = residual_scale
         self.baseline = scripted_policy(env, **dict(baseline_kwargs or {}))
-        self.trajectory = env.unwrapped.layout.slices["trajectory"]
+        self.layout = env.unwrapped.layout
+        self.trajectory = self.layout.slices["trajectory"]
         self._obs: np.ndarray | None = None
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
@@ -58,15 +58,10 @@ class ResidualWrapper(gym.Wrapper):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         # Checked before the baseline runs: a rejected action must not advance the baseline's state either.
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != self.action_space.shape:
-            raise ShapeError("action", self.action_space.shape, action.shape)
-        if not np.all(np.isfinite(action)):
-            raise NonFiniteError("action")
+        combined = self.layout.check(action)
         if self._obs is None:
             raise gym.error.ResetNeeded("call reset() before step()")
         base, _ = self.baseline.predict(self._obs, deterministic=True)
-        combined = np.clip(action, -1.0, 1.0)
         combined[self.trajectory] = np.clip(
             np.asarray(base, dtype=np.float64)[self.trajectory] + self.residual_scale * combined[self.trajectory],
             -1.0,
