@@ -10,7 +10,7 @@ try:
 except PackageNotFoundError:  # pragma: no cover - source tree without install
     __version__ = "0.0.0"
 
-from impedance_gym.envs import register_envs
+from .envs import register_envs
 
 register_envs()
 

@@ -54,9 +54,9 @@ def controller_timings(repeats: int = 200, batches: int = 20) -> tuple[dict[tupl
     """Law cost per (space, model) and the cost of one ``mj_step``, on a Panda in robosuite's Lift."""
     import mujoco
 
-    from impedance_gym.envs.blas import single_threaded_blas
-    from impedance_gym.envs.impedance_arm import ArmControlConfig
-    from impedance_gym.envs.robosuite_adapter import make_impedance_arm, make_robosuite_env
+    from .envs.blas import single_threaded_blas
+    from .envs.impedance_arm import ArmControlConfig
+    from .envs.robosuite_adapter import make_impedance_arm, make_robosuite_env
 
     env = make_robosuite_env("Lift", initialization_noise=None)
     env.reset()
@@ -177,8 +177,9 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
     """
     import gymnasium as gym
 
-    import impedance_gym  # noqa: F401
-    from impedance_gym.envs import ENVIRONMENTS
+    from .envs import ENVIRONMENTS, register_envs
+
+    register_envs()
 
     ids = ids or [row.id for row in ENVIRONMENTS]
     rng = np.random.default_rng(0)

@@ -12,11 +12,11 @@ import sys
 
 def _demo(args: argparse.Namespace) -> int:
     if args.step_response:
-        from impedance_gym.eval.step_response_demo import run_demo as run_step_response
+        from .eval.step_response_demo import run_demo as run_step_response
 
         run_step_response(out_dir=args.out, seconds=args.seconds, inertias=tuple(args.inertia))
         return 0
-    from impedance_gym.eval.demo import NoShippedAgentError, run_demo
+    from .eval.demo import NoShippedAgentError, run_demo
 
     if args.episodes < 1:
         print("impedance-gym demo: --episodes must be at least 1", file=sys.stderr)
@@ -36,7 +36,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from impedance_gym.bench import run_controller_bench, run_env_bench
+    from .bench import run_controller_bench, run_env_bench
 
     everything = not (args.controller or args.envs)
     if args.controller or everything:
@@ -47,7 +47,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from impedance_gym.train.command import run_train_command
+    from .train.command import run_train_command
 
     return run_train_command(args)
 
@@ -58,7 +58,7 @@ def _sweep_problem(args: argparse.Namespace) -> str:
         return "--sweep-episodes must be at least 1 and --video at least 0"
     if not args.sweep:
         return ""
-    from impedance_gym.eval.robustness import parse_sweeps
+    from .eval.robustness import parse_sweeps
 
     try:
         parse_sweeps(args.sweep, args.env)
@@ -71,7 +71,7 @@ def _guard_problem(args: argparse.Namespace) -> str:
     """Why --guard cannot run on --env ("" when it can, or without --guard)."""
     if not args.guard:
         return ""
-    from impedance_gym.eval.guard import guard_problem
+    from .eval.guard import guard_problem
 
     return guard_problem(args.env)
 
@@ -86,7 +86,7 @@ def _add_guard_argument(evaluation: argparse.ArgumentParser) -> None:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from impedance_gym.eval.report import run_eval
+    from .eval.report import run_eval
 
     if not args.agents and not args.baseline:
         print("impedance-gym eval: give --agents and/or --baseline", file=sys.stderr)
@@ -230,8 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--batches", type=int, default=20, help="timed batches; the median is reported")
     bench.set_defaults(handler=_bench)
 
-    from impedance_gym.train.command import DESCRIPTION as TRAIN_DESCRIPTION
-    from impedance_gym.train.command import add_train_arguments
+    from .train.command import DESCRIPTION as TRAIN_DESCRIPTION
+    from .train.command import add_train_arguments
 
     train = commands.add_parser(
         "train",

@@ -1,8 +1,8 @@
 """The seed's impedance law, as pure functions of state, target, gains and model terms."""
 
-from impedance_gym.control.exceptions import ImpedanceGymError, InvalidGainsError, NonFiniteError, ShapeError
-from impedance_gym.control.gains import ImpedanceGains
-from impedance_gym.control.law import (
+from .exceptions import ImpedanceGymError, InvalidGainsError, NonFiniteError, ShapeError
+from .gains import ImpedanceGains
+from .law import (
     CartesianTarget,
     JointTarget,
     NullSpacePosture,
@@ -13,8 +13,8 @@ from impedance_gym.control.law import (
     operational_space_inertia,
     pose_error,
 )
-from impedance_gym.control.so3 import orientation_error, so3_exp, so3_log
-from impedance_gym.control.terms import EndEffectorKinematics, ModelTerms
+from .so3 import orientation_error, so3_exp, so3_log
+from .terms import EndEffectorKinematics, ModelTerms
 
 __all__ = [
     "CartesianTarget",

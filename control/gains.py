@@ -7,7 +7,7 @@ from functools import cached_property
 
 import numpy as np
 
-from impedance_gym.control.exceptions import InvalidGainsError, NonFiniteError, ShapeError
+from .exceptions import InvalidGainsError, NonFiniteError, ShapeError
 
 _SYMMETRY_TOL = 1e-9
 

@@ -26,11 +26,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from impedance_gym.control.exceptions import NonFiniteError
-from impedance_gym.control.gains import ImpedanceGains
-from impedance_gym.control.so3 import orientation_error
-from impedance_gym.control.terms import EndEffectorKinematics, ModelTerms
-from impedance_gym.control.validation import check_shape
+from .exceptions import NonFiniteError
+from .gains import ImpedanceGains
+from .so3 import orientation_error
+from .terms import EndEffectorKinematics, ModelTerms
+from .validation import check_shape
 
 
 class JointTarget(NamedTuple):

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from impedance_gym.control.gains import ImpedanceGains
+from .gains import ImpedanceGains
 
 
 def impedance_energy(gains: ImpedanceGains, error: np.ndarray, error_rate: np.ndarray) -> float:

@@ -39,7 +39,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from impedance_gym.control.gains import ImpedanceGains
+from .gains import ImpedanceGains
 
 DEFAULT_INERTIA_FLOOR = 0.6
 """M* >= 0.6 Lambda, i.e. force amplification rho <= 1.67 (< 2, see the module docstring)."""

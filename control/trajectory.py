@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from impedance_gym.control.law import CartesianTarget, JointTarget
-from impedance_gym.control.so3 import so3_log
+from .law import CartesianTarget, JointTarget
+from .so3 import so3_log
 
 
 def hermite_weights(elapsed: float, duration: float) -> np.ndarray:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from impedance_gym.control.exceptions import NonFiniteError, ShapeError
+from .exceptions import NonFiniteError, ShapeError
 
 
 def as_array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:

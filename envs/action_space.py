@@ -65,8 +65,8 @@ from typing import Literal, NamedTuple
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.control.exceptions import InvalidGainsError, NonFiniteError, ShapeError
-from impedance_gym.control.gains import ImpedanceGains
+from ..control.exceptions import InvalidGainsError, NonFiniteError, ShapeError
+from ..control.gains import ImpedanceGains
 
 GainsMode = Literal["fixed", "variable_k", "variable_kd", "variable_full"]
 

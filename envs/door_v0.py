@@ -115,7 +115,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from impedance_gym.envs.robosuite_env import RobosuiteImpedanceEnv
+from .robosuite_env import RobosuiteImpedanceEnv
 
 SUCCESS_ANGLE = 0.3  # rad, robosuite's Door._check_success
 FORCE_LIMIT = 50.0  # N

@@ -15,7 +15,7 @@ import mujoco
 import numba
 import numpy as np
 
-from impedance_gym.control.so3 import cross3
+from ..control.so3 import cross3
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from impedance_gym.control import operational_space_inertia
-from impedance_gym.control.stability import DEFAULT_INERTIA_FLOOR
-from impedance_gym.envs.action_space import DEFAULT_GAIN_RATE_LIMIT, GAIN_KEYS
-from impedance_gym.envs.robosuite_env import CARTESIAN_BOUNDS, CARTESIAN_FIXED, JOINT_BOUNDS, JOINT_FIXED
+from ..control import operational_space_inertia
+from ..control.stability import DEFAULT_INERTIA_FLOOR
+from .action_space import DEFAULT_GAIN_RATE_LIMIT, GAIN_KEYS
+from .robosuite_env import CARTESIAN_BOUNDS, CARTESIAN_FIXED, JOINT_BOUNDS, JOINT_FIXED
 
 ROBOTS: tuple[str, ...] = ("Panda", "Sawyer", "IIWA", "UR5e", "Kinova3")
 """robosuite 1.5.2's single arms (all five load here)."""
@@ -57,7 +57,9 @@ def measure_inertia(robot: str, env_id: str = "impedance_gym/Reach-v0", seeds: S
     """:class:`InertiaRange` of ``robot`` at ``env_id``'s start pose after a reset with each seed."""
     import gymnasium as gym
 
-    import impedance_gym  # noqa: F401  (registers the ids)
+    from . import register_envs
+
+    register_envs()
 
     env = gym.make(env_id, robot=robot)
     try:

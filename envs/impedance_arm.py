@@ -17,7 +17,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from impedance_gym.control import (
+from ..control import (
     CartesianTarget,
     ImpedanceGains,
     JointTarget,
@@ -28,21 +28,21 @@ from impedance_gym.control import (
     operational_space_inertia,
     pose_error,
 )
-from impedance_gym.control.law import check_cartesian_shapes
-from impedance_gym.control.passivity import EnergyTank
-from impedance_gym.control.so3 import cross3
-from impedance_gym.control.stability import DEFAULT_INERTIA_FLOOR, apply_inertia_floor
-from impedance_gym.control.trajectory import CartesianSegment, JointSegment
-from impedance_gym.control.validation import as_array
-from impedance_gym.envs.dynamics.mujoco_model import MujocoArmModel, PerturbedArmModel
-from impedance_gym.envs.feedback import (
+from ..control.law import check_cartesian_shapes
+from ..control.passivity import EnergyTank
+from ..control.so3 import cross3
+from ..control.stability import DEFAULT_INERTIA_FLOOR, apply_inertia_floor
+from ..control.trajectory import CartesianSegment, JointSegment
+from ..control.validation import as_array
+from .dynamics.mujoco_model import MujocoArmModel, PerturbedArmModel
+from .feedback import (
     ForceTorqueSensorFeedback,
     IdealFeedback,
     NoFeedback,
     SensorRealism,
     subtree_body_ids,
 )
-from impedance_gym.envs.law_kernel import OK, cartesian_torque
+from .law_kernel import OK, cartesian_torque
 
 Space = Literal["cartesian", "joint"]
 ModelSource = Literal["mujoco", "pinocchio"]
@@ -187,7 +187,7 @@ class ImpedanceArm:
         if config.model == "mujoco":
             base = MujocoArmModel(self.model, self.data, self.dof_ids, self.site_id)
         else:
-            from impedance_gym.envs.dynamics.pinocchio_model import build_pinocchio_model
+            from .dynamics.pinocchio_model import build_pinocchio_model
 
             base = build_pinocchio_model(self.model, self.binding.joint_ids, self.site_id, self.data)
         if config.mass_scale == 1.0 and config.model_friction:

@@ -121,8 +121,8 @@ from robosuite.models.arenas import TableArena
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import array_to_string, find_elements
 
-from impedance_gym.control import so3_log
-from impedance_gym.envs.robosuite_env import RobosuiteImpedanceEnv
+from ..control import so3_log
+from .robosuite_env import RobosuiteImpedanceEnv
 
 EPISODE_STEPS = 100
 PEG_WIDTH = 0.02  # m, square section

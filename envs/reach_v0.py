@@ -50,8 +50,8 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.arenas import TableArena
 from robosuite.models.tasks import ManipulationTask
 
-from impedance_gym.control import so3_log
-from impedance_gym.envs.robosuite_env import RobosuiteImpedanceEnv
+from ..control import so3_log
+from .robosuite_env import RobosuiteImpedanceEnv
 
 EPISODE_STEPS = 100
 SUCCESS_ERROR = 0.01  # m

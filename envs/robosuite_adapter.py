@@ -39,7 +39,7 @@ from robosuite.controllers.parts.controller_factory import controller_factory  #
 from robosuite.controllers.parts.gripper.simple_grip import SimpleGripController  # noqa: E402
 from robosuite.environments.robot_env import RobotEnv  # noqa: E402
 
-from impedance_gym.envs.impedance_arm import ArmBinding, ArmControlConfig, ImpedanceArm  # noqa: E402
+from .impedance_arm import ArmBinding, ArmControlConfig, ImpedanceArm  # noqa: E402
 
 COMPOSITE_NAME = "IMPEDANCE_GYM"
 ARM_CONTROLLER_TYPE = "IMPEDANCE_GYM_ARM"

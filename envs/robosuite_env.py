@@ -27,10 +27,10 @@ import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle
 
-from impedance_gym.control import so3_exp, so3_log
-from impedance_gym.control.exceptions import ImpedanceGymError
-from impedance_gym.control.stability import DEFAULT_INERTIA_FLOOR
-from impedance_gym.envs.action_space import (
+from ..control import so3_exp, so3_log
+from ..control.exceptions import ImpedanceGymError
+from ..control.stability import DEFAULT_INERTIA_FLOOR
+from .action_space import (
     DEFAULT_GAIN_RATE_LIMIT,
     ActionLayout,
     FixedGains,
@@ -38,10 +38,10 @@ from impedance_gym.envs.action_space import (
     GainRateLimit,
     check_gains_mode,
 )
-from impedance_gym.envs.blas import single_threaded_blas
-from impedance_gym.envs.feedback import ForceTorqueSensorFeedback, IdealFeedback, SensorRealism
-from impedance_gym.envs.impedance_arm import ArmControlConfig, ImpedanceArm
-from impedance_gym.envs.robosuite_adapter import (
+from .blas import single_threaded_blas
+from .feedback import ForceTorqueSensorFeedback, IdealFeedback, SensorRealism
+from .impedance_arm import ArmControlConfig, ImpedanceArm
+from .robosuite_adapter import (
     arm_binding,
     bind_arm,
     lite_substeps_supported,

@@ -195,10 +195,10 @@ from typing import Any, ClassVar, NamedTuple
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.control import ImpedanceGains, JointTarget, ModelTerms, NonFiniteError, joint_impedance_torque
-from impedance_gym.control.trajectory import hermite_weights
-from impedance_gym.control.validation import as_array
-from impedance_gym.envs.action_space import (
+from ..control import ImpedanceGains, JointTarget, ModelTerms, NonFiniteError, joint_impedance_torque
+from ..control.trajectory import hermite_weights
+from ..control.validation import as_array
+from .action_space import (
     GAIN_KEYS,
     ActionLayout,
     FixedGains,

@@ -127,8 +127,8 @@ import mujoco
 import numpy as np
 from robosuite.environments.manipulation.wipe import DEFAULT_WIPE_CONFIG
 
-from impedance_gym.control import so3_log
-from impedance_gym.envs.robosuite_env import RobosuiteImpedanceEnv
+from ..control import so3_log
+from .robosuite_env import RobosuiteImpedanceEnv
 
 EPISODE_STEPS = 200
 WEIGHTS = {"wiped": 1.0, "reach": 0.1, "force_tracking": 0.01, "excess_force": 0.05, "collision": 1.0}

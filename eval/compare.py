@@ -36,7 +36,7 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 
-from impedance_gym.eval.metrics import EpisodeRecord, episode_metrics, record_from_infos, stiffness_profile
+from .metrics import EpisodeRecord, episode_metrics, record_from_infos, stiffness_profile
 
 SEED_STRIDE = 1000
 """Episode i of evaluation seed s is reset with ``SEED_STRIDE * s + i``."""
@@ -165,7 +165,7 @@ def run_configuration_episodes(
 def build(config: Configuration) -> tuple[Any, gym.Env]:
     """(policy, env) of a configuration."""
     if config.kind == "agent":
-        from impedance_gym.policies import FixedGainsWrapper, load
+        from ..policies import FixedGainsWrapper, load
 
         agent = load(config.source)
         env = agent.make_env(**dict(config.env_kwargs))
@@ -176,7 +176,7 @@ def build(config: Configuration) -> tuple[Any, gym.Env]:
             env = FixedGainsWrapper(env, K=stiffness_vector(env, config.fixed_K, clip=True), **extra)
         return agent, env
     if config.kind == "baseline":
-        from impedance_gym.policies import scripted_policy
+        from ..policies import scripted_policy
 
         kwargs = dict(config.env_kwargs)
         kwargs["gains"] = "fixed"
@@ -243,7 +243,7 @@ def grid_search(
 
     Ties go to the first value given. ``metric`` must be one of METRICS with a direction.
     """
-    from impedance_gym.eval.metrics import DESCRIPTIVE, METRICS
+    from .metrics import DESCRIPTIVE, METRICS
 
     if metric not in METRICS or metric in DESCRIPTIVE:
         raise ValueError(f"grid metric must be one of {[m for m in METRICS if m not in DESCRIPTIVE]}, got {metric!r}")

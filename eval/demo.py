@@ -13,8 +13,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from impedance_gym.policies import AgentSpec, pretrained
-from impedance_gym.policies.artifacts import pretrained_root
+from ..policies import AgentSpec, pretrained
+from ..policies.artifacts import pretrained_root
 
 DEMO_ENV = "impedance_gym/PegInHole-v0"
 DEMO_LEVELS = ("low", "medium", "high")
@@ -46,7 +46,7 @@ def run_demo(
     Raises:
         NoShippedAgentError: no shipped agent for ``env_id`` (the message lists the shipped ones).
     """
-    from impedance_gym.eval.report import run_eval
+    from .report import run_eval
 
     agents = shipped_agents(env_id)
     if not agents:

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from impedance_gym.eval.compare import Configuration
-from impedance_gym.eval.metrics import METRICS, EpisodeRecord
-from impedance_gym.eval.statistics import DEFAULT_REPS, bootstrap_mean_ci
+from .compare import Configuration
+from .metrics import METRICS, EpisodeRecord
+from .statistics import DEFAULT_REPS, bootstrap_mean_ci
 
 GUARD_SUFFIX = " +tank"
 """Appended to a configuration's label for its guarded copy."""
@@ -48,7 +48,9 @@ def guard_problem(env_id: str) -> str:
     """Why ``env_id`` cannot run with the guard ("" when it can): its env must take a ``passivity`` argument."""
     import gymnasium as gym
 
-    import impedance_gym  # noqa: F401  (registers the ids)
+    from ..envs import register_envs
+
+    register_envs()
 
     try:
         spec = gym.spec(env_id)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from impedance_gym.eval.metrics import CONTACT_THRESHOLD, METRICS, EpisodeRecord, stiffness_profile
+from .metrics import CONTACT_THRESHOLD, METRICS, EpisodeRecord, stiffness_profile
 
 BAR_METRICS = ("success", "peak_force", "mean_contact_force", "over_limit_impulse")
 

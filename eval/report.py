@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from impedance_gym.eval import plots
-from impedance_gym.eval.compare import (
+from . import plots
+from .compare import (
     Configuration,
     agent_label,
     evaluate,
@@ -39,8 +39,8 @@ from impedance_gym.eval.compare import (
     profiles,
     stiffness_levels,
 )
-from impedance_gym.eval.metrics import DESCRIPTIVE, METRICS
-from impedance_gym.eval.statistics import (
+from .metrics import DESCRIPTIVE, METRICS
+from .statistics import (
     DEFAULT_REPS,
     RLIABLE_METRICS,
     Verdict,
@@ -94,7 +94,7 @@ def build_configurations(
     """
     import gymnasium as gym
 
-    from impedance_gym.policies import load
+    from ..policies import load
 
     configs: list[Configuration] = []
     base_kwargs: dict[str, Any] = {}
@@ -284,7 +284,7 @@ def run_eval(
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     chosen_sweeps = _check_extras(env_id, sweeps, sweep_episodes, video)
     if guard:
-        from impedance_gym.eval import guard as passivity_guard
+        from . import guard as passivity_guard
 
         passivity_guard.check_guard(env_id)
     out = Path(out)
@@ -344,14 +344,14 @@ def run_eval(
 
 def _check_extras(env_id: str, sweeps: list[str], sweep_episodes: int, video: int) -> list[Any]:
     """The parsed sweeps; raises ValueError (bad sweep, counts) or VideoUnavailableError before anything runs."""
-    from impedance_gym.eval.robustness import parse_sweeps
+    from .robustness import parse_sweeps
 
     if sweeps and sweep_episodes < 1:
         raise ValueError(f"sweep episodes must be at least 1, got {sweep_episodes}")
     if video < 0:
         raise ValueError(f"video must be a non-negative number of episodes, got {video}")
     if video:
-        from impedance_gym.eval.video import check_renderable
+        from .video import check_renderable
 
         check_renderable(env_id)
     return parse_sweeps(list(sweeps), env_id)
@@ -371,13 +371,13 @@ def _robustness_and_videos(
     """Run the sweeps and render the videos (adding their entries to ``results``); the report blocks they add."""
     blocks: list[tuple[str, Any]] = []
     if sweeps:
-        from impedance_gym.eval import robustness
+        from . import robustness
 
         robust = robustness.write_robustness(out, configs, sweeps, seeds, sweep_episodes, reps)
         results["robustness"] = {"file": "robustness.json", "verdicts": [v["sentence"] for v in robust["verdicts"]]}
         blocks += robustness.report_blocks(robust, sweeps)
     if video:
-        from impedance_gym.eval.video import record_videos
+        from .video import record_videos
 
         files = record_videos(configs, seeds, episodes, video, out / "videos")
         results["videos"] = [str(path.relative_to(out)) for path in files]

@@ -49,10 +49,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from impedance_gym.envs.feedback import SensorRealism
-from impedance_gym.eval.compare import Configuration, evaluate
-from impedance_gym.eval.metrics import METRICS
-from impedance_gym.eval.statistics import DEFAULT_REPS, Verdict, bootstrap_mean_ci, json_safe, verdicts
+from ..envs.feedback import SensorRealism
+from .compare import Configuration, evaluate
+from .metrics import METRICS
+from .statistics import DEFAULT_REPS, Verdict, bootstrap_mean_ci, json_safe, verdicts
 
 SWEEP_METRICS = ("success", "peak_force", "return")
 """Metrics summarised and judged at each sweep point."""
@@ -456,7 +456,7 @@ def plot_sweep(summary: pd.DataFrame, sweep: Sweep, path: Path, metrics: Sequenc
     """Mean of each metric against the sweep's size, one line per configuration, 95 % bootstrap CIs as error bars
     and bands (learned gains solid, fixed dashed; markers only on a categorical axis); the nominal size is marked
     by a dotted line."""
-    from impedance_gym.eval.plots import _pyplot
+    from .plots import _pyplot
 
     plt = _pyplot()
     rows = summary[summary["sweep"] == sweep.name]

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from impedance_gym.eval.metrics import DESCRIPTIVE, METRICS
+from .metrics import DESCRIPTIVE, METRICS
 
 CONFIDENCE = 0.95
 DEFAULT_REPS = 2000

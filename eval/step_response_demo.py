@@ -115,10 +115,10 @@ def designed_response(inertia: float) -> dict[str, float]:
 
 def run_step_response(inertia: float, feedback: str, seconds: float) -> DemoRun:
     """Push a freshly reset Panda with ``FORCE`` along x under M* = ``inertia`` and fit the response."""
-    from impedance_gym.control import ImpedanceGains
-    from impedance_gym.envs.impedance_arm import ArmControlConfig
-    from impedance_gym.envs.robosuite_adapter import make_impedance_arm, make_robosuite_env
-    from impedance_gym.eval.response import fit_second_order, record_step_response
+    from ..control import ImpedanceGains
+    from ..envs.impedance_arm import ArmControlConfig
+    from ..envs.robosuite_adapter import make_impedance_arm, make_robosuite_env
+    from .response import fit_second_order, record_step_response
 
     env = make_robosuite_env("Lift", initialization_noise=None)
     try:
@@ -190,7 +190,7 @@ def plot_runs(runs: Sequence[DemoRun], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from impedance_gym.eval.response import second_order_step
+    from .response import second_order_step
 
     fig, axes = plt.subplots(1, len(runs), figsize=(4.6 * len(runs), 3.8), sharey=True, squeeze=False)
     for ax, run in zip(axes[0], runs, strict=True):

@@ -19,7 +19,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.eval.compare import SEED_STRIDE, Configuration, build
+from .compare import SEED_STRIDE, Configuration, build
 
 
 class VideoUnavailableError(RuntimeError):

@@ -7,12 +7,12 @@
 * :func:`run_episodes`: returns, lengths and successes of a policy on one env.
 """
 
-from impedance_gym.policies.agent import Agent, AgentNotFoundError, load, pretrained
-from impedance_gym.policies.artifacts import AgentSpec, MissingCheckpointError
-from impedance_gym.policies.fixed_gains import FixedGainsPolicy, FixedGainsWrapper, gain_overrides
-from impedance_gym.policies.residual import ResidualWrapper
-from impedance_gym.policies.rollout import EpisodeStats, run_episodes
-from impedance_gym.policies.scripted import (
+from .agent import Agent, AgentNotFoundError, load, pretrained
+from .artifacts import AgentSpec, MissingCheckpointError
+from .fixed_gains import FixedGainsPolicy, FixedGainsWrapper, gain_overrides
+from .residual import ResidualWrapper
+from .rollout import EpisodeStats, run_episodes
+from .scripted import (
     SCRIPTED_POLICIES,
     NoScriptedPolicyError,
     ScriptedPolicy,

@@ -17,7 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.policies.artifacts import (
+from .artifacts import (
     AgentSpec,
     MissingCheckpointError,
     algo_class,

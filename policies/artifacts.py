@@ -23,7 +23,7 @@ from typing import Any
 import gymnasium as gym
 import yaml
 
-from impedance_gym.control.exceptions import ImpedanceGymError
+from ..control.exceptions import ImpedanceGymError
 
 SNAPSHOT_FILE = "snapshot.json"
 """Pointer of a snapshot folder (checkpoints/, best/, final/): ``{"timesteps", "files", ...}``, written last."""

@@ -17,7 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.envs.action_space import ActionLayout
+from ..envs.action_space import ActionLayout
 
 _SLICE = {"K": "stiffness", "damping_ratio": "damping_ratio", "M": "inertia"}
 

@@ -23,7 +23,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.policies.scripted import scripted_policy
+from .scripted import scripted_policy
 
 
 class ResidualWrapper(gym.Wrapper):

@@ -22,7 +22,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.control.exceptions import ImpedanceGymError
+from ..control.exceptions import ImpedanceGymError
 
 SCRIPTED_POLICIES: Mapping[str, str] = MappingProxyType(
     {
@@ -124,7 +124,7 @@ class DoorHookAndPull(ScriptedPolicy):
     (:func:`impedance_gym.envs.door_v0.scripted_action`, at the env's fixed gains)."""
 
     def action(self) -> np.ndarray:
-        from impedance_gym.envs.door_v0 import scripted_action
+        from ..envs.door_v0 import scripted_action
 
         return scripted_action(self.env)
 
@@ -134,7 +134,7 @@ class WipeSweep(ScriptedPolicy):
     (:class:`impedance_gym.envs.wipe_v0.ScriptedWiper`; ``kwargs`` go to it)."""
 
     def __init__(self, env: gym.Env, **kwargs: Any) -> None:
-        from impedance_gym.envs.wipe_v0 import ScriptedWiper
+        from ..envs.wipe_v0 import ScriptedWiper
 
         super().__init__(env)
         self.wiper = ScriptedWiper(**kwargs)
@@ -149,7 +149,7 @@ class PegAlignAndDescend(ScriptedPolicy):
     ``kwargs`` go to it). Its gain slices, if any, sit at the middle of the bounds (unit value 0)."""
 
     def __init__(self, env: gym.Env, **kwargs: Any) -> None:
-        from impedance_gym.envs.peg_in_hole_v0 import ScriptedInsertion
+        from ..envs.peg_in_hole_v0 import ScriptedInsertion
 
         super().__init__(env)
         self.insertion = ScriptedInsertion(env, **kwargs)

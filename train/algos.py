@@ -26,8 +26,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from impedance_gym.policies.artifacts import import_object
-from impedance_gym.train.exceptions import InvalidHyperparamsError
+from ..policies.artifacts import import_object
+from .exceptions import InvalidHyperparamsError
 
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
 RUN_KEYS = frozenset({"n_timesteps", "n_envs", "normalize", "env_kwargs", "env_wrapper", "noise_type", "noise_std"})

@@ -22,7 +22,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 
-from impedance_gym.policies.artifacts import SNAPSHOT_FILE, read_snapshot
+from ..policies.artifacts import SNAPSHOT_FILE, read_snapshot
 
 
 def _replace_into(tmp: Path, path: Path) -> None:

@@ -156,7 +156,7 @@ def job_argv(args: argparse.Namespace, gains: str | None, seed: int | None, out:
 
 def expand_jobs(args: argparse.Namespace) -> list:
     """One :class:`~impedance_gym.train.launcher.Job` per (gains, seed), in ``--out/<gains>_seed<S>``."""
-    from impedance_gym.train.launcher import Job
+    from .launcher import Job
 
     root = Path(args.out)
     gains_modes = args.gains or ["variable_kd"]
@@ -172,8 +172,8 @@ def expand_jobs(args: argparse.Namespace) -> list:
 
 
 def _launch(args: argparse.Namespace) -> int:
-    from impedance_gym.train.config import resolve_config
-    from impedance_gym.train.launcher import make_launcher
+    from .config import resolve_config
+    from .launcher import make_launcher
 
     if args.seed is not None:
         return _fail("--seed and --seeds are exclusive; list every seed in --seeds")
@@ -212,8 +212,8 @@ def _launch(args: argparse.Namespace) -> int:
 
 
 def _single(args: argparse.Namespace) -> int:
-    from impedance_gym.train.config import resolve_config
-    from impedance_gym.train.run import resume_config, train
+    from .config import resolve_config
+    from .run import resume_config, train
 
     gains = args.gains[0] if args.gains else None
     seed = args.seed
@@ -245,7 +245,7 @@ def _single(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from impedance_gym.train.export import export_run
+    from .export import export_run
 
     dest = export_run(args.out, args.export, args.export_to, args.snapshot, args.overwrite)
     print(f"exported {args.out} ({args.snapshot}) -> {dest}", flush=True)
@@ -254,7 +254,7 @@ def _export(args: argparse.Namespace) -> int:
 
 def run_train_command(args: argparse.Namespace) -> int:
     """Run ``impedance-gym train``; bad input prints ``impedance-gym train: error: ...`` and returns 2."""
-    from impedance_gym.train.exceptions import AgentArtifactError, TrainingError
+    from .exceptions import AgentArtifactError, TrainingError
 
     many = args.seeds is not None or (args.gains is not None and len(args.gains) > 1)
     try:

@@ -28,10 +28,10 @@ from typing import Any
 
 import yaml
 
-from impedance_gym.envs import ENVIRONMENTS
-from impedance_gym.envs.action_space import GAINS_MODES
-from impedance_gym.policies.artifacts import ALGOS
-from impedance_gym.train.exceptions import (
+from ..envs import ENVIRONMENTS
+from ..envs.action_space import GAINS_MODES
+from ..policies.artifacts import ALGOS
+from .exceptions import (
     GainsModeError,
     HyperparamsNotFoundError,
     InvalidHyperparamsError,

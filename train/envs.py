@@ -9,9 +9,9 @@ from typing import Any
 
 import gymnasium as gym
 
-from impedance_gym.policies.artifacts import WrapperSpec, env_wrappers, make_wrapped_env
-from impedance_gym.train.algos import normalize_kwargs
-from impedance_gym.train.config import TrainConfig
+from ..policies.artifacts import WrapperSpec, env_wrappers, make_wrapped_env
+from .algos import normalize_kwargs
+from .config import TrainConfig
 
 MONITOR_KEYWORDS = ("is_success",)
 """``info`` entries the Monitor logs beside each episode's return and length."""

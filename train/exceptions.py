@@ -9,8 +9,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from impedance_gym.control.exceptions import ImpedanceGymError
-from impedance_gym.policies.artifacts import AgentArtifactError, InvalidHyperparamsError, MissingCheckpointError
+from ..control.exceptions import ImpedanceGymError
+from ..policies.artifacts import AgentArtifactError, InvalidHyperparamsError, MissingCheckpointError
 
 __all__ = [
     "AgentArtifactError",

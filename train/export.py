@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from impedance_gym.policies.artifacts import algo_class, pretrained_root, read_snapshot
-from impedance_gym.train.config import read_config
-from impedance_gym.train.exceptions import MissingCheckpointError, TrainingError
-from impedance_gym.train.run import RunLayout
+from ..policies.artifacts import algo_class, pretrained_root, read_snapshot
+from .config import read_config
+from .exceptions import MissingCheckpointError, TrainingError
+from .run import RunLayout
 
 AGENT_MODEL = "model.zip"
 AGENT_NORMALIZE = "vecnormalize.pkl"

@@ -23,7 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import NamedTuple, Protocol
 
-from impedance_gym.train.exceptions import TrainingError
+from .exceptions import TrainingError
 
 LAUNCHERS = ("local", "ray")
 LOG_FILE = "train.log"

@@ -55,9 +55,7 @@ def git_state(source: Path | None = None) -> dict[str, Any]:
     (an installed wheel).
     """
     if source is None:
-        import impedance_gym
-
-        source = Path(impedance_gym.__file__).resolve().parent
+        source = Path(__file__).resolve().parent.parent  # the package root
     commit = _git(source, "rev-parse", "HEAD")
     if commit is None:
         return {"commit": None, "dirty": None}

@@ -28,24 +28,24 @@ import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from impedance_gym.policies.artifacts import algo_class, read_snapshot
-from impedance_gym.train.algos import algo_kwargs
-from impedance_gym.train.callbacks import (
+from ..policies.artifacts import algo_class, read_snapshot
+from .algos import algo_kwargs
+from .callbacks import (
     CheckpointCallback,
     EvaluationCallback,
     prune_snapshots,
     save_snapshot,
     write_json,
 )
-from impedance_gym.train.config import TrainConfig, read_config, write_yaml
-from impedance_gym.train.envs import make_eval_env, make_training_env
-from impedance_gym.train.exceptions import (
+from .config import TrainConfig, read_config, write_yaml
+from .envs import make_eval_env, make_training_env
+from .exceptions import (
     ConfigMismatchError,
     InvalidHyperparamsError,
     MissingCheckpointError,
     RunExistsError,
 )
-from impedance_gym.train.provenance import provenance
+from .provenance import provenance
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,7 +14,7 @@ from __future__ import annotations
 from importlib import resources
 from typing import Any
 
-from impedance_gym.train.config import HYPERPARAMS_DIR, check_algo, env_ids, env_name, read_hyperparams_file
+from .config import HYPERPARAMS_DIR, check_algo, env_ids, env_name, read_hyperparams_file
 
 
 def zoo_hyperparams(algo: str) -> dict[str, dict[str, Any]]:

@@ -1,5 +1,5 @@
 """rl-zoo3 ``--conf-file impedance_gym.train.zoo_sac``: the shipped SAC hyperparameters (see :mod:`.zoo`)."""
 
-from impedance_gym.train.zoo import zoo_hyperparams
+from .zoo import zoo_hyperparams
 
 hyperparams = zoo_hyperparams("sac")

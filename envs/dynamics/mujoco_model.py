@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from impedance_gym.control.terms import EndEffectorKinematics, ModelTerms
+from ...control.terms import EndEffectorKinematics, ModelTerms
 
 FRICTION_VELOCITY = 0.01
 """rad/s: scale of the tanh that smooths MuJoCo's dry joint friction (frictionloss) for cancellation."""

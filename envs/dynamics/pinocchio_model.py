@@ -19,8 +19,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from impedance_gym.control.terms import EndEffectorKinematics, ModelTerms
-from impedance_gym.envs.dynamics.mujoco_model import FRICTION_VELOCITY
+from ...control.terms import EndEffectorKinematics, ModelTerms
+from .mujoco_model import FRICTION_VELOCITY
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
