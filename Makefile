@@ -1,7 +1,8 @@
 # impedance_gym: set-up, tests and the demonstration.
 #
 #   make demo    build .venv if needed, then evaluate the shipped PegInHole agents against fixed gains (runs/demo/)
-#   make test    build .venv if needed, then ruff and the test suite
+#   make test      build .venv if needed, then ruff and the fast test tier (under 90 s on 2 cores)
+#   make test-all  the fast tier, then the slow tier (learning tests, long fuzzing, CLI subprocess runs, Ray)
 #
 # Variables: PYTHON (interpreter that creates .venv, default python3), VENV, EXTRAS, MUJOCO_GL.
 
@@ -26,12 +27,13 @@ endif
 STAMP := $(VENV)/.impedance_gym-installed
 RAY_STAMP := $(VENV)/.impedance_gym-installed-ray
 
-.PHONY: help venv venv-ray system-deps test lint demo bench clean distclean
+.PHONY: help venv venv-ray system-deps test test-slow test-all lint demo bench clean distclean
 
 help:
 	@echo "MUJOCO_GL=$${MUJOCO_GL:-<unset: libOSMesa missing, see make system-deps>}"
 	@echo "make demo         shipped PegInHole agents against fixed gains -> runs/demo/report.md (creates .venv first)"
-	@echo "make test         ruff check + pytest -n $(PYTEST_WORKERS) (creates .venv first)"
+	@echo "make test         ruff check + the fast test tier, pytest -n $(PYTEST_WORKERS) -m 'not slow' (creates .venv first)"
+	@echo "make test-all     make test, then the slow tier (make test-slow: learning, fuzzing, CLI runs, Ray launcher)"
 	@echo "make bench        cost of one evaluation of the law vs one mj_step"
 	@echo "make lint         ruff check and ruff format --check"
 	@echo "make venv         .venv with the package (editable) and extras [$(EXTRAS)]; no-op when up to date"
@@ -40,7 +42,7 @@ help:
 	@echo "make clean        remove caches and runs/; make distclean also removes .venv"
 
 # One pip call for the package and all its extras: installing packages one at a time
-# later re-resolved numpy to 2.x and broke mink and pinocchio (DESIGN §5).
+# later re-resolved numpy to 2.x and broke mink and pinocchio (docs/dependencies.md).
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
@@ -71,7 +73,13 @@ system-deps:
 
 test: venv system-deps
 	$(BIN)/ruff check .
-	$(BIN)/pytest -q -n $(PYTEST_WORKERS)
+	$(BIN)/pytest -q -n $(PYTEST_WORKERS) -m "not slow"
+
+# The slow tier needs the ray extra: its Ray launcher test runs two small jobs on a local Ray instance.
+test-slow: venv-ray system-deps
+	IMPEDANCE_GYM_REQUIRE_RAY=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) -m slow
+
+test-all: test test-slow
 
 lint: venv
 	$(BIN)/ruff check .

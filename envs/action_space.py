@@ -14,7 +14,7 @@ Layout, in this order (a slice is present only if the gains mode has it)::
 * Damping follows ``B* = 2 zeta sqrt(K* M*)`` per axis
   (:meth:`ImpedanceGains.from_diagonal`).
 
-Gains modes (DESIGN §2):
+Gains modes (docs/law.md):
 
 =================  =============================================
 mode               slices after ``trajectory``

@@ -4,7 +4,7 @@ The pure law in :mod:`impedance_gym.control.law` is the reference: it is what th
 what every caller outside the 500 Hz loop uses. At each physics step the same arithmetic spends most
 of its time in the Python overhead of some forty small numpy calls, so
 :class:`~impedance_gym.envs.impedance_arm.ImpedanceArm` runs this fused copy instead, on every
-physics step but the first of each policy step (which runs the reference, shapes checked).
+physics step, the first of each policy step included (there the law's input shapes are checked first).
 ``tests/test_law_kernel.py`` holds the two to rounding error on random problems.
 
 The only difference is the linear algebra: Cholesky factorisations of M and ``J inv(M) J^T``

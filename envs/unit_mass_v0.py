@@ -1,9 +1,9 @@
-"""``impedance_gym/UnitMass-v0``: the seed's trivial example (§1.5) as a contact task. Pure numpy.
+"""``impedance_gym/UnitMass-v0``: the seed's trivial example (docs/law.md) as a contact task. Pure numpy.
 
 ## Description
 
 A body "with no dynamics" moves along one axis, ``qdd + tau_ext = tau_cmd``
-(seed §1.5). Its controller is the seed's law,
+(docs/law.md, "The trivial example"). Its controller is the seed's law,
 :func:`impedance_gym.control.joint_impedance_torque`, with the model portion
 ``alpha = 1``, ``beta = tau_ext^`` and exact force feedback
 ``tau_ext^ = tau_ext``, so the closed loop is exactly the designed

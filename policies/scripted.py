@@ -53,7 +53,7 @@ class ScriptedPolicy:
         self.layout = self.unwrapped.layout
 
     def reset(self) -> None:
-        """Called at the start of each episode (the baselines here are stateless)."""
+        """Called at the start of each episode; a baseline with state between steps (PegInHole's phase) clears it."""
 
     def action(self) -> np.ndarray:
         """The action for the env's current state, float64 (layout.size,)."""

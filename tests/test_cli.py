@@ -28,6 +28,7 @@ def test_help_does_not_import_robosuite():
     assert result.stdout.strip() == "False"
 
 
+@pytest.mark.slow
 def test_bench_envs_prints_our_rows_and_raw_physics():
     result = run_cli("bench", "--envs", "--ids", "impedance_gym/Reach-v0", "--steps", "3", "--rounds", "1", timeout=120)
     assert result.returncode == 0, result.stderr
@@ -40,6 +41,7 @@ def test_bench_envs_prints_our_rows_and_raw_physics():
     assert all(float(rate) > 0 for rate in rows.values())
 
 
+@pytest.mark.slow
 def test_bench_controller_prints_every_row():
     result = run_cli("bench", "--controller", "--repeats", "10", "--batches", "3", timeout=60)
     assert result.returncode == 0, result.stderr
@@ -57,6 +59,7 @@ def test_bench_controller_prints_every_row():
         assert ratio == pytest.approx(law_us / step_us, rel=0.02, abs=0.01)
 
 
+@pytest.mark.slow
 def test_demo_evaluates_the_shipped_agents_and_writes_the_report(tmp_path):
     out = tmp_path / "demo"
     result = run_cli("demo", "--env", "impedance_gym/UnitMass-v0", "--episodes", "3", "--out", str(out), timeout=300)
@@ -74,12 +77,14 @@ def test_demo_evaluates_the_shipped_agents_and_writes_the_report(tmp_path):
     assert (out / "report.html").is_file() and (out / "bars.png").is_file()
 
 
+@pytest.mark.slow
 def test_demo_without_shipped_agents_for_the_env_fails_clearly(tmp_path):
     result = run_cli("demo", "--env", "impedance_gym/Reach-v0", "--out", str(tmp_path / "demo"), timeout=120)
     assert result.returncode == 2
     assert "no shipped agent was trained on 'impedance_gym/Reach-v0'" in result.stderr
 
 
+@pytest.mark.slow
 def test_step_response_demo_writes_plot_and_sane_summary(tmp_path):
     out = tmp_path / "demo"
     result = run_cli("demo", "--step-response", "--out", str(out), timeout=120)

@@ -1,4 +1,4 @@
-"""API contract of every registered robosuite-backed environment (DESIGN §2–3)."""
+"""API contract of every registered robosuite-backed environment (README and docs/law.md)."""
 
 import pickle
 
@@ -26,6 +26,7 @@ def full_state(env):
     return np.concatenate((state, np.ravel(target.position), [base.elapsed_steps, base.arm.substep]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ROBOSUITE_IDS)
 @pytest.mark.parametrize("gains", GAINS_MODES)
 def test_gymnasium_and_sb3_checkers_pass(env_id, gains):
@@ -116,6 +117,7 @@ def test_unknown_keyword_and_inverted_bounds_raise(env):
         gym.make(env.spec.id, gain_bounds={"K": (500.0, 100.0)})
 
 
+@pytest.mark.slow
 def test_pickled_env_continues_identically(env):
     env.reset(seed=5)
     copy = pickle.loads(pickle.dumps(env))
@@ -139,6 +141,7 @@ def test_external_wrench_is_felt_by_the_sensor(env):
     env.unwrapped.set_external_wrench(None)
 
 
+@pytest.mark.slow
 def test_rgb_array_rendering_offscreen():
     env = gym.make(ROBOSUITE_IDS[0], render_mode="rgb_array")
     env.reset(seed=0)
@@ -148,6 +151,7 @@ def test_rgb_array_rendering_offscreen():
     env.close()
 
 
+@pytest.mark.slow
 def test_async_vector_env_steps():
     envs = gym.make_vec(ROBOSUITE_IDS[0], num_envs=2, vectorization_mode="async")
     obs, _ = envs.reset(seed=0)
@@ -191,6 +195,7 @@ print(digest.hexdigest())
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ["impedance_gym/Door-v0", "impedance_gym/PegInHole-v0"])
 def test_a_seeded_rollout_is_bit_identical_in_another_process(env_id):
     # Within one process two envs agreed while separate processes did not: the F/T tool model was computed

@@ -76,6 +76,7 @@ def test_every_configuration_meets_the_same_episodes():
     assert (table["mean_stiffness"] == 300.0).all() and len(records["a"]) == 4
 
 
+@pytest.mark.slow
 def test_eval_cli_exits_cleanly_and_prints_verdicts(eval_run):
     result, out = eval_run
     assert result.returncode == 0, result.stderr

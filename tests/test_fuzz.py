@@ -341,6 +341,7 @@ def machine_for(env_id: str, kwargs: tuple[tuple[str, str], ...]) -> type[EnvMac
     return type(name, (EnvMachine,), {"env_id": env_id, "kwargs": kwargs})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("env_id", "kwargs"), CASES, ids=[f"{i}{dict(k) if k else ''}" for i, k in CASES])
 def test_random_operations_keep_the_env_sane(env_id, kwargs):
     examples, steps = BUDGET.get(env_id, ROBOSUITE_BUDGET)

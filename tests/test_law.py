@@ -34,7 +34,7 @@ def unit_mass_model(n):
 
 
 def test_seed_trivial_example_realises_the_designed_impedance_exactly():
-    """Seed §1.5: a dynamics-free body (qdd + tau_ext = tau) under the law, with exact feedback."""
+    """The seed's trivial example (docs/law.md): a dynamics-free body (qdd + tau_ext = tau), exact feedback."""
     gains = ImpedanceGains.from_diagonal(
         stiffness=100.0, damping_ratio=100.0 / (2 * np.sqrt(100 * 1000)), inertia=1000.0, dim=1
     )

@@ -48,6 +48,7 @@ def peak_energy_excess(sequence, initial_state, tank):
     return peak - (start + CAPACITY)
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(sequences, initial_states, st.floats(0.0, CAPACITY))
 def test_with_the_tank_energy_never_exceeds_initial_plus_capacity(sequence, initial_state, tank_energy):
@@ -56,6 +57,7 @@ def test_with_the_tank_energy_never_exceeds_initial_plus_capacity(sequence, init
     assert 0.0 <= tank.energy <= CAPACITY
 
 
+@pytest.mark.slow
 def test_without_the_tank_some_gain_sequence_pumps_energy_in():
     counterexample = find(
         st.tuples(sequences, initial_states),

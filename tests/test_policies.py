@@ -142,6 +142,7 @@ def test_fixed_gains_errors_are_typed_and_exact():
 # -- loading agents ----------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_load_a_run_directory_applies_the_saved_normalisation(run_dir):
     agent = policies.load(run_dir)
     assert agent.path.parent == run_dir / "best"
@@ -200,6 +201,7 @@ def test_load_errors_are_file_not_found_with_the_path(run_dir, tmp_path):
         policies.load(tmp_path)
 
 
+@pytest.mark.slow
 def test_pretrained_lists_agent_folders(monkeypatch, tmp_path, run_dir):
     from impedance_gym.train.export import export_run
 
@@ -215,13 +217,17 @@ def test_pretrained_lists_agent_folders(monkeypatch, tmp_path, run_dir):
     assert agent.predict(obs)[0] == pytest.approx(policies.load(run_dir).predict(obs)[0])
 
 
+@pytest.mark.slow
 def test_shipped_agents_load_and_act():
     for name in policies.pretrained():
         agent = policies.load(name)
         env = agent.make_env()
         obs, _ = env.reset(seed=0)
         action, _ = agent.predict(obs)
-        assert env.action_space.contains(np.asarray(action, dtype=env.action_space.dtype).clip(-1, 1))
+        assert env.action_space.contains(np.asarray(action, dtype=env.action_space.dtype)), (name, action)
+        _, _, _, _, info = env.step(action)
+        assert not info["sim_unstable"], name
+        env.close()
 
 
 # -- Reach (robosuite; slow to build, so one env) -----------------------------------------------

@@ -179,6 +179,7 @@ def sweep_run(tmp_path_factory):
     return result, out
 
 
+@pytest.mark.slow
 def test_eval_sweep_writes_rows_plot_and_report_section(sweep_run):
     result, out = sweep_run
     assert result.returncode == 0, result.stderr

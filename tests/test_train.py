@@ -189,6 +189,7 @@ def finished_run(tmp_path_factory):
     return config, result
 
 
+@pytest.mark.slow
 def test_a_run_records_its_configuration_commit_and_versions(finished_run):
     config, result = finished_run
     out = result.out
@@ -243,6 +244,7 @@ def test_a_second_run_into_the_same_directory_is_refused(finished_run):
         train(config, result.out, verbose=0)
 
 
+@pytest.mark.slow
 def test_resume_needs_a_checkpoint_and_matching_options(tmp_path, finished_run):
     config, result = finished_run
     with pytest.raises(MissingCheckpointError, match=f"^cannot resume: no run configuration: {tmp_path}"):
@@ -262,6 +264,7 @@ def test_a_hyperparameter_the_algorithm_rejects_leaves_no_run(tmp_path):
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_off_policy_checkpoints_carry_the_replay_buffer_and_resume(tmp_path, algo):
     out = tmp_path / algo
@@ -304,6 +307,7 @@ def test_cli_bad_input_fails_with_exit_2_and_one_clear_line(tmp_path, capsys):
         assert err.startswith("impedance-gym train: error: ") and message in err, (args, err)
 
 
+@pytest.mark.slow
 def test_sigkill_loses_at_most_one_checkpoint_interval_and_resume_completes(tmp_path):
     out = tmp_path / "killed"
     every, total = 1000, 6000
@@ -365,6 +369,7 @@ def test_sigkill_loses_at_most_one_checkpoint_interval_and_resume_completes(tmp_
     assert len(json.loads((out / "provenance.json").read_text())) == 2
 
 
+@pytest.mark.slow
 def test_cli_reach_smoke_run(tmp_path):
     out = tmp_path / "reach"
     result = run_cli(
@@ -425,6 +430,7 @@ def _launch_args(out: Path) -> list[str]:
     ]
 
 
+@pytest.mark.slow
 def test_local_launcher_runs_one_job_per_seed_and_gains_mode(tmp_path):
     out = tmp_path / "grid"
     result = run_cli(*_launch_args(out), "--seeds", "0", "1", "--gains", "fixed", "variable_kd", "--max-parallel", "2")
@@ -439,6 +445,7 @@ def test_local_launcher_runs_one_job_per_seed_and_gains_mode(tmp_path):
         assert (Path(job["out"]) / "command.txt").read_text().strip() == job["command"]
 
 
+@pytest.mark.slow
 def test_local_launcher_reports_failed_jobs(tmp_path):
     out = tmp_path / "grid"
     (out / "fixed_seed1").mkdir(parents=True)
@@ -449,8 +456,12 @@ def test_local_launcher_reports_failed_jobs(tmp_path):
     assert "already holds a run" in (out / "fixed_seed1" / "train.log").read_text()
 
 
+@pytest.mark.slow
 def test_ray_launcher_on_a_local_instance(tmp_path):
-    ray = pytest.importorskip("ray", reason="ray is not installed (it is the optional 'ray' extra)")
+    if os.environ.get("IMPEDANCE_GYM_REQUIRE_RAY"):  # the slow tier (make test-slow) installs the extra
+        import ray
+    else:
+        ray = pytest.importorskip("ray", reason="ray is not installed (it is the optional 'ray' extra)")
     import argparse
 
     from impedance_gym.cli import build_parser
@@ -473,6 +484,7 @@ def test_ray_launcher_on_a_local_instance(tmp_path):
 # -- export ------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_export_ships_model_config_command_and_learning_curve(tmp_path, finished_run):
     config, result = finished_run
     dest = export_run(result.out, "unit-mass-test", dest_root=tmp_path)
@@ -505,6 +517,7 @@ def test_export_ships_model_config_command_and_learning_curve(tmp_path, finished
     assert json.loads((dest / "agent.json").read_text())["timesteps"] == 1024
 
 
+@pytest.mark.slow
 def test_cli_export_and_the_curve_from_monitor_logs_alone(tmp_path, finished_run):
     _, result = finished_run
     done = run_cli("train", "--export", "agent-a", "--out", str(result.out), "--export-to", str(tmp_path), timeout=60)
@@ -519,6 +532,7 @@ def test_cli_export_and_the_curve_from_monitor_logs_alone(tmp_path, finished_run
 # -- rl-zoo3 -----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_rl_zoo3_trains_with_the_shipped_hyperparameters(tmp_path):
     pytest.importorskip("rl_zoo3", reason="rl-zoo3 is not installed (it is the optional 'zoo' extra)")
     result = subprocess.run(

@@ -36,6 +36,7 @@ def greedy_run(env):
     return steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains", GAINS_MODES)
 def test_gymnasium_and_sb3_checkers_pass(gains):
     environment = gym.make(ENV_ID, gains=gains)

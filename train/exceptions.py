@@ -47,7 +47,7 @@ class UnknownAlgoError(TrainingError, ValueError):
 
 
 class GainsModeError(TrainingError, ValueError):
-    """The gains mode is not one of the four (DESIGN §2)."""
+    """The gains mode is not one of the four (docs/law.md)."""
 
 
 class HyperparamsNotFoundError(TrainingError, FileNotFoundError):
