@@ -9,29 +9,130 @@ from __future__ import annotations
 import argparse
 import sys
 
+QUIET_HINT = "(robosuite's start-up warnings are hidden; IMPEDANCE_GYM_ROBOSUITE_WARNINGS=1 shows them)"
+
+
+def _fail(command: str, message: str) -> int:
+    """One clear line on stderr and exit status 2."""
+    print(f"impedance-gym {command}: {message}", file=sys.stderr)
+    return 2
+
+
+def _env_problem(env_id: str) -> str:
+    """Why ``env_id`` is not a registered env ("" when it is)."""
+    import gymnasium as gym
+
+    from . import register_envs
+
+    register_envs()
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as error:
+        return f"unknown env {env_id!r} ({error})"
+    return ""
+
+
+def _finished_line(label: str, records: list, started: float) -> str:
+    """One line per finished configuration: its headline numbers over its episodes."""
+    import time
+
+    import numpy as np
+
+    success = np.mean([r.is_success for r in records])
+    peak = np.mean([r.force.max() for r in records])
+    ret = np.mean([r.episode_return for r in records])
+    return (
+        f"done {label}: success {success:.2f}, mean peak force {peak:.1f} N, mean return {ret:.1f} "
+        f"({len(records)} episodes, {time.perf_counter() - started:.0f} s)"
+    )
+
+
+def _terminal_table(results: dict) -> str:
+    """A short table: configuration, success, peak force and return, means [95 % CI]."""
+    rows = {(r["label"], r["metric"]): r for r in results["summary"]}
+    labels = [c["label"] for c in results["configurations"]]
+    columns = (("success", "success", ".2f"), ("peak_force", "peak force, N", ".1f"), ("return", "return", ".1f"))
+
+    def cell(label: str, metric: str, fmt: str) -> str:
+        r = rows.get((label, metric))
+        if r is None or not r["n"] or r["mean"] is None:
+            return "-"
+        return f"{r['mean']:{fmt}} [{r['mean_low']:{fmt}}, {r['mean_high']:{fmt}}]"
+
+    table = [["configuration", "n"] + [title for _, title, _ in columns]]
+    for label in labels:
+        n = rows.get((label, "success"), {}).get("n", 0)
+        table.append([label, str(n)] + [cell(label, metric, fmt) for metric, _, fmt in columns])
+    widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
+    lines = [
+        "  ".join(v.ljust(w) if i == 0 else v.rjust(w) for i, (v, w) in enumerate(zip(row, widths, strict=True)))
+        for row in table
+    ]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _print_summary(command: str, results: dict, out: str, started: float) -> None:
+    import time
+
+    print()
+    print(_terminal_table(results))
+    print()
+    for line in results.get("headline", []):
+        print("-", line.replace("**", ""))
+    for sentence in results.get("robustness", {}).get("verdicts", []):
+        print("- robustness:", sentence.replace("**", ""))
+    if "guard" in results:
+        print("- passivity guard:", results["guard"]["summary"])
+    wall = time.perf_counter() - started
+    stages = results["settings"].get("stage_seconds", {})
+    rollouts = stages.get("rollouts", 0.0)
+    statistics = stages.get("statistics", 0.0)
+    report = stages.get("plots", 0.0) + stages.get("report", 0.0)
+    rest = max(0.0, wall - rollouts - statistics - report)
+    print(
+        f"{command}: {wall:.1f} s wall: rollouts {rollouts:.1f} s, statistics {statistics:.1f} s, plots and report "
+        f"{report:.1f} s, start-up and the rest {rest:.1f} s ({100 * (wall - rollouts) / wall:.0f} % not rollouts)"
+    )
+    print(f"report: {out}/report.html (full text: {out}/report.md)")
+
 
 def _demo(args: argparse.Namespace) -> int:
+    import time
+
+    started = time.perf_counter()
     if args.step_response:
         from .eval.step_response_demo import run_demo as run_step_response
 
         run_step_response(out_dir=args.out, seconds=args.seconds, inertias=tuple(args.inertia))
         return 0
-    from .eval.demo import NoShippedAgentError, run_demo
-
     if args.episodes < 1:
-        print("impedance-gym demo: --episodes must be at least 1", file=sys.stderr)
-        return 2
+        return _fail("demo", f"--episodes must be at least 1, got {args.episodes}")
+    if args.workers < 1:
+        return _fail("demo", f"--workers must be at least 1, got {args.workers}")
+    problem = _env_problem(args.env)
+    if problem:
+        return _fail("demo", problem)
+    from .eval.demo import NoShippedAgentError, demo_configurations, run_demo
+    from .eval.report import OutputError, check_output
+
+    try:
+        check_output(args.out, args.overwrite)
+        demo_configurations(args.env, args.level)  # fails before any rollout
+    except (NoShippedAgentError, OutputError, ValueError) as error:
+        return _fail("demo", str(error))
     import torch
+    from tqdm.auto import tqdm
 
     torch.set_num_threads(1)  # one policy evaluation at a time: torch's thread pool only contends with the envs
-    try:
-        results = run_demo(env_id=args.env, episodes=args.episodes, seeds=tuple(args.seeds), out=args.out)
-    except NoShippedAgentError as error:
-        print(f"impedance-gym demo: {error}", file=sys.stderr)
-        return 2
-    for verdict in results["verdicts"]:
-        print("-", verdict["sentence"].replace("**", ""))
-    print(f"report: {args.out}/report.md, {args.out}/report.html")
+    print(f"impedance-gym demo: {args.env}, {args.episodes} episodes x seeds {args.seeds} per configuration, "
+          f"{args.workers} processes {QUIET_HINT}", flush=True)  # fmt: skip
+    results = run_demo(
+        env_id=args.env, episodes=args.episodes, seeds=tuple(args.seeds), out=args.out, level=args.level,
+        workers=args.workers, progress=None, overwrite=args.overwrite,
+        on_done=lambda label, records: tqdm.write(_finished_line(label, records, started)),
+    )  # fmt: skip
+    _print_summary("demo", results, args.out, started)
     return 0
 
 
@@ -86,15 +187,26 @@ def _add_guard_argument(evaluation: argparse.ArgumentParser) -> None:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from .eval.report import run_eval
+    import time
 
+    started = time.perf_counter()
     if not args.agents and not args.baseline:
-        print("impedance-gym eval: give --agents and/or --baseline", file=sys.stderr)
-        return 2
-    problem = _sweep_problem(args) or _guard_problem(args)
+        return _fail("eval", "give --agents and/or --baseline")
+    if args.episodes < 1:
+        return _fail("eval", f"--episodes must be at least 1, got {args.episodes}")
+    if args.workers < 1:
+        return _fail("eval", f"--workers must be at least 1, got {args.workers}")
+    problem = _env_problem(args.env) or _sweep_problem(args) or _guard_problem(args) or _agents_problem(args)
     if problem:
-        print(f"impedance-gym eval: {problem}", file=sys.stderr)
-        return 2
+        return _fail("eval", problem)
+    from .eval.report import OutputError, check_output, run_eval
+
+    try:
+        check_output(args.out, args.overwrite)
+    except OutputError as error:
+        return _fail("eval", str(error))
+    from tqdm.auto import tqdm
+
     if args.agents:  # one policy evaluation at a time: torch's thread pool only contends with the envs
         import torch
 
@@ -116,15 +228,28 @@ def _eval(args: argparse.Namespace) -> int:
         sweep_episodes=args.sweep_episodes,
         video=args.video,
         guard=args.guard,
+        workers=args.workers,
+        progress=None,
+        overwrite=args.overwrite,
+        on_done=lambda label, records: tqdm.write(_finished_line(label, records, started)),
     )
-    for verdict in results["verdicts"]:
-        print("-", verdict["sentence"].replace("**", ""))
-    for sentence in results.get("robustness", {}).get("verdicts", []):
-        print("- robustness:", sentence.replace("**", ""))
-    if "guard" in results:
-        print("- passivity guard:", results["guard"]["summary"])
-    print(f"report: {args.out}/report.md, {args.out}/report.html")
+    _print_summary("eval", results, args.out, started)
     return 0
+
+
+def _agents_problem(args: argparse.Namespace) -> str:
+    """Why an --agents entry cannot be loaded or was trained on another env ("" when all can)."""
+    from .policies import MissingCheckpointError
+    from .policies.agent import agent_spec
+
+    for source in args.agents:
+        try:
+            spec = agent_spec(source)
+        except MissingCheckpointError as error:
+            return str(error)
+        if spec.env_id != args.env:
+            return f"agent {source!r} was trained on {spec.env_id!r}, not {args.env!r}"
+    return ""
 
 
 EVAL_DESCRIPTION = """\
@@ -180,6 +305,15 @@ def _add_robustness_arguments(evaluation: argparse.ArgumentParser) -> None:
     )
 
 
+DEMO_EPISODES = 40
+"""Default of ``demo --episodes`` (the same as impedance_gym.eval.demo.DEMO_EPISODES; a test checks it)."""
+
+
+def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--workers", type=int, default=2, help="rollout processes (default: %(default)s)")
+    parser.add_argument("--overwrite", action="store_true", help="replace a run already in --out (else refused)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="impedance-gym", description="Learning-based impedance control on robosuite arms."
@@ -188,17 +322,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = commands.add_parser(
         "demo",
-        help="evaluate the shipped PegInHole agents against fixed gains and write the report",
-        description="The main job: every shipped agent trained on --env (default PegInHole-v0), each "
-        "gain-learning one also with K* held at the low, medium and high fixed stiffness, and the scripted "
-        "baseline at those levels, over --episodes episodes of each --seeds seed; writes report.md, "
-        "report.html, metrics and plots into --out (see impedance-gym eval). --step-response instead runs "
-        "the step-response demonstration of the law (10 N push, designed against measured response).",
+        help="the best shipped learned-gain agent against fixed gains; writes the report",
+        description="The main job, on --env (default PegInHole-v0): the shipped learned-gain agent and the "
+        "shipped fixed-gain agent with the best score in training's own evaluation, and the scripted baseline "
+        "at --level, over --episodes episodes of each --seeds seed in --workers processes, with progress; "
+        "writes report.html (verdict, headline figure, tables), report.md, metrics and plots into --out (see "
+        "impedance-gym eval). --step-response instead runs the step-response demonstration of the law (10 N "
+        "push, designed against measured response).",
     )
     demo.add_argument("--out", default="runs/demo", help="output directory (default: %(default)s)")
     demo.add_argument("--env", default="impedance_gym/PegInHole-v0", metavar="ID", help="task (default: %(default)s)")
-    demo.add_argument("--episodes", type=int, default=4, help="episodes per seed (default: %(default)s)")
+    demo.add_argument(
+        "--episodes", type=int, default=DEMO_EPISODES, help="episodes per seed and configuration (default: %(default)s)"
+    )
     demo.add_argument("--seeds", type=int, nargs="+", default=[0], help="evaluation seeds (default: %(default)s)")
+    demo.add_argument(
+        "--level", default="medium", help="fixed K* level of the scripted baseline (default: %(default)s)"
+    )
+    _add_run_arguments(demo)
     demo.add_argument("--step-response", action="store_true", help="run the step-response demonstration instead")
     demo.add_argument("--seconds", type=float, default=3.0, help="step response: length of each response, s")
     demo.add_argument(
@@ -280,6 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robustness_arguments(evaluation)
     _add_guard_argument(evaluation)
     evaluation.add_argument("--out", default="runs/eval", help="run directory (default: %(default)s)")
+    _add_run_arguments(evaluation)
     evaluation.set_defaults(handler=_eval)
     return parser
 

@@ -22,12 +22,15 @@ env's default fixed K*, ``low`` a third of it and ``high`` three times it,
 each clipped to the env's ``gain_bounds["K"]``; a number is taken as K* in N/m
 (or N·m/rad), applied to every axis.
 
-Episodes: ``episodes`` per evaluation seed; episode i of seed s is reset with
-seed ``1000 * s + i``, so every configuration meets the same episodes.
+Each configuration builds its own policy and env (:meth:`Configuration.build`);
+its episodes run through the one rollout loop, :func:`impedance_gym.policies.rollout`
+(episode i of seed s is reset with seed ``1000 * s + i``, so every configuration
+meets the same episodes), in :func:`impedance_gym.eval.run.evaluate`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,10 +39,8 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 
-from .metrics import EpisodeRecord, episode_metrics, record_from_infos, stiffness_profile
-
-SEED_STRIDE = 1000
-"""Episode i of evaluation seed s is reset with ``SEED_STRIDE * s + i``."""
+from ..policies.rollout import EpisodeRecord
+from .metrics import METRICS, stiffness_profile
 
 LEVEL_FACTORS = {"low": 1.0 / 3.0, "medium": 1.0, "high": 3.0}
 """Named fixed-stiffness levels as multiples of the env's default fixed K*."""
@@ -75,6 +76,62 @@ class Configuration:
         if self.kind == "agent" and self.fixed_K is None:
             return "fixed (trained)" if self.agent_gains == "fixed" else "learned"
         return "fixed"
+
+    @property
+    def family(self) -> str:
+        """The figure group: one of :data:`FAMILIES`."""
+        if self.kind == "baseline":
+            return "scripted"
+        if self.fixed_K is not None:
+            return "learned, gains held"
+        return "fixed-gain agent" if self.agent_gains == "fixed" else "learned"
+
+    def build(self) -> tuple[Any, gym.Env]:
+        """(policy, env) of this configuration (see the module docstring); the caller closes the env.
+
+        Raises:
+            ValueError: an unknown ``kind``.
+        """
+        if self.kind == "agent":
+            return self._build_agent()
+        if self.kind == "baseline":
+            return self._build_baseline()
+        raise ValueError(f"kind must be 'agent' or 'baseline', got {self.kind!r}")
+
+    def _build_agent(self) -> tuple[Any, gym.Env]:
+        from ..policies import FixedGainsWrapper, load
+
+        agent = load(self.source)
+        env = agent.make_env(**dict(self.env_kwargs))
+        if self.fixed_K is not None:
+            default = env.unwrapped.layout.fixed
+            variable = env.unwrapped.layout.variable_gains
+            extra = {key: getattr(default, key) for key in ("damping_ratio", "M") if key in variable}
+            env = FixedGainsWrapper(env, K=stiffness_vector(env, self.fixed_K, clip=True), **extra)
+        return agent, env
+
+    def _build_baseline(self) -> tuple[Any, gym.Env]:
+        from ..policies import scripted_policy
+
+        kwargs = dict(self.env_kwargs)
+        kwargs["gains"] = "fixed"
+        if self.fixed_K is not None:
+            probe = gym.make(self.source, **kwargs)  # the default fixed gains the level scales
+            try:
+                stiffness = stiffness_vector(probe, self.fixed_K, clip=False)
+            finally:
+                probe.close()
+            kwargs["fixed_gains"] = {**kwargs.get("fixed_gains", {}), "K": stiffness.tolist()}
+        env = gym.make(self.source, **kwargs)
+        return scripted_policy(env), env
+
+    def at_stiffness(self, label: str, fixed_K: float, level: str) -> Configuration:
+        """This configuration with its gains held at ``fixed_K`` (N/m), under a new label."""
+        return dataclasses.replace(self, label=label, fixed_K=float(fixed_K), level=level)
+
+
+FAMILIES = ("learned", "learned, gains held", "fixed-gain agent", "scripted")
+"""Configuration families, in figure order (:attr:`Configuration.family`)."""
 
 
 def default_fixed_stiffness(env: gym.Env) -> tuple[float, float, float]:
@@ -124,102 +181,9 @@ def agent_label(agent: Any, source: str) -> str:
     return f"{Path(str(source)).name} ({agent.config.gains})"
 
 
-def _control_freq(env: gym.Env) -> float:
-    return float(env.unwrapped.control_freq)
-
-
-def _force_limit(env: gym.Env) -> float:
-    unwrapped = env.unwrapped
-    if hasattr(unwrapped, "force_limit"):
-        return float(unwrapped.force_limit)
-    module = __import__(type(unwrapped).__module__, fromlist=["FORCE_LIMIT"])
-    return float(getattr(module, "FORCE_LIMIT", np.inf))
-
-
-def run_configuration_episodes(
-    policy: Any, env: gym.Env, seeds: list[int], episodes: int, deterministic: bool = True
-) -> list[tuple[int, int, EpisodeRecord]]:
-    """(seed, episode, record) of every episode; joint velocities are read from the arm when info lacks ``qd``."""
-    dt = 1.0 / _control_freq(env)
-    limit = _force_limit(env)
-    arm = getattr(env.unwrapped, "arm", None)
-    out = []
-    for seed in seeds:
-        for episode in range(episodes):
-            obs, _ = env.reset(seed=SEED_STRIDE * seed + episode)
-            if hasattr(policy, "reset"):
-                policy.reset()
-            infos, rewards, velocities, done = [], [], [], False
-            while not done:
-                action, _ = policy.predict(obs, deterministic=deterministic)
-                obs, reward, terminated, truncated, info = env.step(action)
-                infos.append(info)
-                rewards.append(float(reward))
-                if arm is not None and "qd" not in info:
-                    velocities.append(np.array(env.unwrapped.data.qvel[arm.dof_ids]))
-                done = terminated or truncated
-            out.append((seed, episode, record_from_infos(infos, rewards, dt, limit, velocities or None)))
-    return out
-
-
 def build(config: Configuration) -> tuple[Any, gym.Env]:
-    """(policy, env) of a configuration."""
-    if config.kind == "agent":
-        from ..policies import FixedGainsWrapper, load
-
-        agent = load(config.source)
-        env = agent.make_env(**dict(config.env_kwargs))
-        if config.fixed_K is not None:
-            default = env.unwrapped.layout.fixed
-            variable = env.unwrapped.layout.variable_gains
-            extra = {key: getattr(default, key) for key in ("damping_ratio", "M") if key in variable}
-            env = FixedGainsWrapper(env, K=stiffness_vector(env, config.fixed_K, clip=True), **extra)
-        return agent, env
-    if config.kind == "baseline":
-        from ..policies import scripted_policy
-
-        kwargs = dict(config.env_kwargs)
-        kwargs["gains"] = "fixed"
-        if config.fixed_K is not None:
-            probe = gym.make(config.source, **kwargs)  # the default fixed gains the level scales
-            try:
-                stiffness = stiffness_vector(probe, config.fixed_K, clip=False)
-            finally:
-                probe.close()
-            kwargs["fixed_gains"] = {**kwargs.get("fixed_gains", {}), "K": stiffness.tolist()}
-        env = gym.make(config.source, **kwargs)
-        return scripted_policy(env), env
-    raise ValueError(f"kind must be 'agent' or 'baseline', got {config.kind!r}")
-
-
-def evaluate(
-    configs: list[Configuration], seeds: list[int], episodes: int
-) -> tuple[pd.DataFrame, dict[str, list[EpisodeRecord]]]:
-    """Run every configuration: (one row per episode: label, kind, gains, fixed_K, seed, episode, steps, metrics;
-    label -> its records in run order)."""
-    rows, records = [], {}
-    for config in configs:
-        policy, env = build(config)
-        try:
-            runs = run_configuration_episodes(policy, env, seeds, episodes)
-        finally:
-            env.close()
-        records[config.label] = [record for _, _, record in runs]
-        for seed, episode, record in runs:
-            rows.append(
-                {
-                    "label": config.label,
-                    "kind": config.kind,
-                    "gains": config.gains,
-                    "level": config.level,
-                    "fixed_K": np.nan if config.fixed_K is None else config.fixed_K,
-                    "seed": seed,
-                    "episode": episode,
-                    "steps": record.steps,
-                    **episode_metrics(record),
-                }
-            )
-    return pd.DataFrame(rows), records
+    """(policy, env) of a configuration: :meth:`Configuration.build`."""
+    return config.build()
 
 
 def profiles(records: dict[str, list[EpisodeRecord]]) -> dict[str, dict[str, list[float]]]:
@@ -236,25 +200,26 @@ def profiles(records: dict[str, list[EpisodeRecord]]) -> dict[str, dict[str, lis
 
 
 def grid_search(
-    template: Configuration, values: list[float], seeds: list[int], episodes: int, metric: str = "return"
+    template: Configuration,
+    values: list[float],
+    seeds: list[int],
+    episodes: int,
+    metric: str = "return",
+    workers: int = 1,
 ) -> tuple[float, pd.DataFrame]:
     """The fixed K* (N/m) of ``values`` with the best mean ``metric`` for ``template`` (an agent or a baseline)
     on ``seeds`` (held out: not the evaluation seeds), and the grid (K, mean, n), in the order given.
 
     Ties go to the first value given. ``metric`` must be one of METRICS with a direction.
     """
-    from .metrics import DESCRIPTIVE, METRICS
+    from .run import evaluate
 
-    if metric not in METRICS or metric in DESCRIPTIVE:
-        raise ValueError(f"grid metric must be one of {[m for m in METRICS if m not in DESCRIPTIVE]}, got {metric!r}")
+    if metric not in METRICS or not METRICS[metric].ranked:
+        raise ValueError(f"grid metric must be one of {[m for m in METRICS if METRICS[m].ranked]}, got {metric!r}")
     if not values:
         raise ValueError("give at least one grid value")
-    candidates = [
-        Configuration(f"{template.label} K={value:g}", template.kind, template.source, float(value), "grid",
-                      template.env_kwargs)
-        for value in values
-    ]  # fmt: skip
-    table, _ = evaluate(candidates, seeds, episodes)
+    candidates = [template.at_stiffness(f"{template.label} K={value:g}", value, "grid") for value in values]
+    table, _ = evaluate(candidates, seeds, episodes, workers=workers)
     grid = pd.DataFrame(
         {
             "K": [float(v) for v in values],
@@ -262,7 +227,110 @@ def grid_search(
             "n": [int(table.loc[table["label"] == c.label, metric].notna().sum()) for c in candidates],
         }
     )
-    higher = METRICS[metric][1]
-    scores = grid["mean"].to_numpy(dtype=float)
-    scores = np.where(np.isfinite(scores), scores if higher else -scores, -np.inf)
+    scores = METRICS[metric].key(grid["mean"].to_numpy(dtype=float))
+    scores = np.where(np.isfinite(scores), scores, -np.inf)
     return float(grid["K"].iloc[int(np.argmax(scores))]), grid
+
+
+def display_path(path: Path | str) -> str:
+    """``path`` as a report shows it: project-relative for a shipped agent (``policies/pretrained/<name>``),
+    else relative to the working directory when inside it, else its last two parts (never an absolute path)."""
+    from ..policies.artifacts import pretrained_root
+
+    path = Path(path).resolve()
+    root = pretrained_root().resolve()
+    if path.is_relative_to(root):
+        return str(Path("policies", "pretrained", path.relative_to(root)))
+    cwd = Path.cwd().resolve()
+    if path.is_relative_to(cwd):
+        return str(path.relative_to(cwd))
+    return str(Path(*path.parts[-2:]))
+
+
+def build_configurations(
+    env_id: str,
+    agents: list[str],
+    baseline: bool,
+    levels: list[str],
+    grid: list[float] = (),
+    grid_seeds: list[int] = (),
+    grid_episodes: int = 10,
+    grid_metric: str = "return",
+    eval_seeds: list[int] = (),
+    workers: int = 1,
+) -> tuple[list[Configuration], dict[str, Any], dict[str, Any]]:
+    """The configurations to run, the base env kwargs and the run's notes (models loaded, grid searches).
+
+    Per agent: the agent as trained; if it learns gains, the agent at each fixed level. With ``baseline``:
+    the scripted policy at each level (at the env's default fixed K* when no level is given). With a
+    ``grid`` of K* values, each gain-learning agent and the baseline also run at the value with the best
+    mean ``grid_metric`` over ``grid_episodes`` episodes of each of ``grid_seeds`` ("best fixed").
+
+    Raises:
+        ValueError: an agent trained on another env; nothing to evaluate.
+    """
+    import gymnasium as gym
+
+    from ..policies import load
+
+    configs: list[Configuration] = []
+    base_kwargs: dict[str, Any] = {}
+    notes: dict[str, Any] = {"models": {}, "grid_search": {}}
+    searched: list[Configuration] = []
+    for source in agents:
+        agent = load(source)
+        if agent.env_id != env_id:
+            raise ValueError(f"agent {source!r} was trained on {agent.env_id!r}, not {env_id!r}")
+        label = agent_label(agent, source)
+        configs.append(Configuration(label, "agent", str(source), agent_gains=agent.config.gains))
+        notes["models"][label] = display_path(agent.path)
+        if agent.config.gains != "fixed":
+            searched.append(configs[-1])
+        if not base_kwargs:
+            base_kwargs = {k: v for k, v in agent.env_kwargs.items() if k not in ("gains", "fixed_gains")}
+        if agent.config.gains != "fixed" and levels:
+            env = agent.make_env()
+            try:
+                values = stiffness_levels(env, levels)
+            finally:
+                env.close()
+            for level, value in values.items():
+                configs.append(
+                    Configuration(f"{label} K={value:g} ({level})", "agent", str(source), value, level,
+                                  agent_gains=agent.config.gains)
+                )  # fmt: skip
+    if baseline:
+        env = gym.make(env_id, **base_kwargs)
+        try:
+            values = stiffness_levels(env, levels) if levels else {"default": None}
+        finally:
+            env.close()
+        for level, value in values.items():
+            shown = "default K" if value is None else f"K={value:g}"
+            configs.append(
+                Configuration(f"scripted {shown} ({level})", "baseline", env_id, value, level,
+                              tuple(sorted(base_kwargs.items())))
+            )  # fmt: skip
+        searched.append(Configuration("scripted", "baseline", env_id, None, "", tuple(sorted(base_kwargs.items()))))
+    if grid:
+        if set(grid_seeds) & set(eval_seeds):
+            raise ValueError(f"grid seeds {sorted(grid_seeds)} must be held out from the evaluation seeds")
+        for template in searched:
+            best, table = grid_search(template, list(grid), list(grid_seeds), grid_episodes, grid_metric, workers)
+            notes["grid_search"][template.label] = {
+                "metric": grid_metric, "seeds": list(grid_seeds), "episodes_per_seed": grid_episodes, "best_K": best,
+                "grid": table.to_dict(orient="records"),
+            }  # fmt: skip
+            same = next(
+                (c.label for c in configs if (c.kind, c.source, c.fixed_K) == (template.kind, template.source, best)),
+                None,
+            )
+            notes["grid_search"][template.label]["same_as"] = same
+            if same is None:  # else that configuration already is the best fixed one
+                configs.append(template.at_stiffness(f"{template.label} K={best:g} (best fixed)", best, "best fixed"))
+    if not configs:
+        raise ValueError("nothing to evaluate: give --agents and/or --baseline")
+    labels = [c.label for c in configs]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"two configurations share a label: {labels}")
+    return configs, base_kwargs, notes

@@ -1,23 +1,42 @@
-"""``impedance-gym demo``: the shipped agents of one task against fixed gains, over a few episodes, with the report.
+"""``impedance-gym demo``: the best shipped learned-gain agent of a task against fixed gains, with the report.
 
-By default it evaluates, on PegInHole-v0, every shipped agent trained on it
-(:func:`shipped_agents`), each gain-learning one also with its gains held at
-the low, medium and high fixed stiffness, and the scripted baseline at the same
-levels, over ``episodes`` episodes of each seed; then it writes the run
-directory of :func:`impedance_gym.eval.report.run_eval` (report.md,
-report.html, metrics, plots). Nothing is trained and nothing is downloaded.
+Three configurations, one per family, and many episodes of each (rather than
+many configurations and few episodes: with 4 episodes per configuration no
+difference can be significant):
+
+* the best shipped agent that learns its gains (highest ``mean_reward`` of its
+  best snapshot in training's own evaluation, ``agent.json``; none of the
+  demo's evaluation episodes is used to pick it);
+* the best shipped fixed-gain agent, picked the same way;
+* the scripted baseline at the fixed stiffness ``level`` (default ``medium``,
+  the env's default fixed K*: the grid search over K* = 150, 500, 1500 N/m on
+  held-out seed 100 picked it for PegInHole, docs/results.md).
+
+Each runs ``episodes`` episodes of each seed (episode i of seed s is reset with
+seed ``1000 * s + i``) in ``workers`` processes; then the run directory of
+:func:`impedance_gym.eval.report.run_eval` is written (report.md, report.html,
+headline.png, metrics, plots). Nothing is trained and nothing is downloaded.
 """
 
 from __future__ import annotations
 
+import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+
 from ..policies import AgentSpec, pretrained
 from ..policies.artifacts import pretrained_root
+from ..policies.rollout import EpisodeRecord
+from .compare import Configuration, display_path, stiffness_levels
 
 DEMO_ENV = "impedance_gym/PegInHole-v0"
-DEMO_LEVELS = ("low", "medium", "high")
+DEMO_EPISODES = 40
+"""Episodes per seed and configuration (see the module docstring and docs/results.md for the timing)."""
+DEMO_SEEDS = (0,)
+DEMO_LEVEL = "medium"
 
 
 class NoShippedAgentError(LookupError):
@@ -30,34 +49,90 @@ def shipped_agents(env_id: str) -> list[str]:
     return [name for name in pretrained() if AgentSpec.read(root / name / "config.yaml").env_id == env_id]
 
 
+def training_score(name: str) -> float:
+    """The shipped agent's ``mean_reward`` in training's evaluation (its ``agent.json``; -inf if missing)."""
+    path = pretrained_root() / name / "agent.json"
+    try:
+        return float(json.loads(path.read_text())["mean_reward"])
+    except (OSError, KeyError, ValueError):
+        return float("-inf")
+
+
+def pick_agents(env_id: str) -> dict[str, str]:
+    """gains family -> the shipped agent with the best training score: ``"learned"`` (any variable gains mode)
+    and ``"fixed"``, each present only if such an agent is shipped.
+
+    Raises:
+        NoShippedAgentError: no shipped agent for ``env_id`` (the message lists the shipped ones).
+    """
+    agents = shipped_agents(env_id)
+    if not agents:
+        raise NoShippedAgentError(f"no shipped agent was trained on {env_id!r}; shipped: {pretrained()}")
+    root = pretrained_root()
+    out = {}
+    for family in ("learned", "fixed"):
+        mine = [
+            name
+            for name in agents
+            if (AgentSpec.read(root / name / "config.yaml").gains == "fixed") == (family == "fixed")
+        ]
+        if mine:
+            out[family] = max(mine, key=training_score)
+    return out
+
+
+def demo_configurations(env_id: str, level: str = DEMO_LEVEL) -> tuple[list[Configuration], dict[str, Any]]:
+    """(configurations, notes with the models) of the demo (see the module docstring).
+
+    Raises:
+        NoShippedAgentError: no shipped agent for ``env_id``.
+        ValueError: a bad ``level``.
+    """
+    root = pretrained_root()
+    configs, notes = [], {"models": {}, "grid_search": {}, "picked_by": "best mean_reward in training's evaluation"}
+    for _, name in pick_agents(env_id).items():
+        spec = AgentSpec.read(root / name / "config.yaml")
+        label = f"{name} ({spec.gains})"
+        configs.append(Configuration(label, "agent", name, agent_gains=spec.gains))
+        notes["models"][label] = display_path(root / name)
+    env = gym.make(env_id, gains="fixed")
+    try:
+        value = stiffness_levels(env, [level])[level]
+    finally:
+        env.close()
+    configs.append(Configuration(f"scripted K={value:g} ({level})", "baseline", env_id, value, level))
+    return configs, notes
+
+
 def run_demo(
     env_id: str = DEMO_ENV,
-    episodes: int = 4,
-    seeds: tuple[int, ...] = (0,),
+    episodes: int = DEMO_EPISODES,
+    seeds: tuple[int, ...] = DEMO_SEEDS,
     out: Path | str = "runs/demo",
-    levels: tuple[str, ...] = DEMO_LEVELS,
-    reps: int = 1000,
+    level: str = DEMO_LEVEL,
+    reps: int = 2000,
+    workers: int = 2,
+    progress: bool | None = None,
+    on_done: Callable[[str, list[EpisodeRecord]], None] | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
-    """Evaluate the shipped agents of ``env_id`` against fixed gains and write the report into ``out``.
+    """Evaluate the demo's configurations of ``env_id`` and write the report into ``out``.
 
     Returns:
         The content of ``out/results.json``.
 
     Raises:
         NoShippedAgentError: no shipped agent for ``env_id`` (the message lists the shipped ones).
+        OutputError: ``out`` holds a run (without ``overwrite``) or is not writable.
     """
-    from .report import run_eval
+    from .report import check_output, run_eval
 
-    agents = shipped_agents(env_id)
-    if not agents:
-        raise NoShippedAgentError(f"no shipped agent was trained on {env_id!r}; shipped: {pretrained()}")
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    check_output(out, overwrite)
+    configs, notes = demo_configurations(env_id, level)
     return run_eval(
-        env_id=env_id,
-        agents=agents,
-        baseline=True,
-        levels=list(levels),
-        episodes=episodes,
-        seeds=list(seeds),
-        out=Path(out),
-        reps=reps,
-    )
+        env_id=env_id, agents=[], baseline=False, levels=[], episodes=episodes, seeds=list(seeds), out=Path(out),
+        reps=reps, workers=workers, progress=progress, on_done=on_done, overwrite=overwrite, configs=configs,
+        notes=notes,
+    )  # fmt: skip

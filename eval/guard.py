@@ -122,16 +122,14 @@ def guard_comparison(
             m_off, lo_off, hi_off, n_off = bootstrap_mean_ci(values_off, reps)
             m_on, lo_on, hi_on, n_on = bootstrap_mean_ci(values_on, reps)
             d, d_lo, d_hi, n_d = bootstrap_mean_ci(difference, reps)
-            significant = bool(
-                n_d and (d_lo > 0 or d_hi < 0) and abs(d) >= MIN_RELATIVE_EFFECT * abs(m_off)
-            )
+            significant = bool(n_d and (d_lo > 0 or d_hi < 0) and abs(d) >= MIN_RELATIVE_EFFECT * abs(m_off))
             rows.append(
-                dict(configuration=off, metric=metric, unit=METRICS[metric][0], off=m_off, off_low=lo_off,
+                dict(configuration=off, metric=metric, unit=METRICS[metric].unit, off=m_off, off_low=lo_off,
                      off_high=hi_off, n_off=n_off, on=m_on, on_low=lo_on, on_high=hi_on, n_on=n_on, difference=d,
                      difference_low=d_lo, difference_high=d_hi, n_pairs=n_d, significant=significant)
             )  # fmt: skip
             if significant:
-                better = (m_on > m_off) == METRICS[metric][1]
+                better = (m_on > m_off) == METRICS[metric].higher_is_better
                 changed.append(f"{metric} {'improves' if better else 'worsens'} ({m_off:.4g} -> {m_on:.4g})")
         final, empty = _tank_stats(records.get(on, []))
         mean_final, lo_final, hi_final, n_final = bootstrap_mean_ci(final, reps)

@@ -1,144 +1,42 @@
-"""Per-episode metrics of an impedance-control rollout: pure functions of the recorded per-step arrays.
+"""Per-episode metrics of an impedance-control rollout, and the one registry of them (:data:`METRICS`).
 
-An :class:`EpisodeRecord` holds one episode, one row per env (policy) step,
-taken from the step's ``info`` (:func:`record_from_infos` builds it). Every
-metric is sampled at policy steps (``dt = 1 / control_freq``): a force spike
-that starts and ends between two policy steps is seen only through
-``contact_force_max`` where the env reports it (UnitMass-v0 does).
+Every metric is a pure function of one :class:`EpisodeRecord` (the record the
+rollout loop :func:`impedance_gym.policies.rollout` produces, one row per
+policy step, ``dt = 1 / control_freq``). The contact force of a step is the
+env's ``info["peak_contact_force"]``, the peak over the physics steps of that
+policy step (:func:`impedance_gym.policies.rollout.contact_force` lists the
+fallbacks for envs that do not report it). Success is ``info["is_success"]``
+at the episode's final step.
 
-Contact force: the norm of the force part of ``info["contact_wrench"]`` (the
-true wrench the robot exerts, N) on the arm envs; ``info["contact_force_max"]``
-(the largest over the step), else ``info["contact_force"]`` on UnitMass-v0.
+Adding a metric: :func:`register` a :class:`Metric` (name, unit, better
+direction, table group, function of a record). The tables, verdicts,
+probability of improvement and (with ``sweep`` > 0) the robustness sweeps
+pick it up from :data:`METRICS`; nothing else lists metrics.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
+from ..policies.rollout import EpisodeRecord, contact_force, record_from_infos
+
+__all__ = [
+    "CONTACT_THRESHOLD",
+    "DESCRIPTIVE",
+    "METRICS",
+    "EpisodeRecord",
+    "Metric",
+    "contact_force",
+    "episode_metrics",
+    "record_from_infos",
+    "register",
+]
+
 CONTACT_THRESHOLD = 1.0
 """N: a step is "in contact" when the contact force exceeds this (robosuite's threshold, as in Wipe-v0)."""
-
-METRICS: dict[str, tuple[str, bool]] = {
-    "success": ("fraction", True),
-    "return": ("-", True),
-    "time_to_success": ("s", False),
-    "peak_force": ("N", False),
-    "mean_force": ("N", False),
-    "mean_contact_force": ("N", False),
-    "over_limit_steps": ("steps", False),
-    "over_limit_impulse": ("N·s", False),
-    "force_rmse": ("N", False),
-    "energy": ("J", False),
-    "rms_jerk": ("m/s³", False),
-    "mean_stiffness": ("N/m", False),
-    "stiffness_std": ("N/m", False),
-}
-"""Metric name -> (unit, higher is better); the direction is ignored for :data:`DESCRIPTIVE` ones."""
-
-DESCRIPTIVE = frozenset({"mean_force", "mean_contact_force", "mean_stiffness", "stiffness_std"})
-"""Metrics reported but never ranked: no better direction (the tasks want a force in a band, not a small one)."""
-
-
-@dataclass(frozen=True)
-class EpisodeRecord:
-    """One episode, T policy steps (all arrays are copied to float64; row t is the state after step t).
-
-    Attributes:
-        dt: policy step, s.
-        rewards: (T,) step rewards.
-        force: (T,) contact force magnitude, N.
-        success: (T,) ``info["is_success"]``.
-        force_limit: the task's force limit, N (inf when it has none).
-        position: (T, p) end-effector position (m) or UnitMass's q; for jerk.
-        stiffness: (T, d) K* diagonal in force (N/m; N·m/rad for rotational or joint axes).
-        power: (T,) |tau_cmd · qd|, W (None: energy is NaN).
-        force_error: (T,) normal force minus its target, N (Wipe-v0; None elsewhere).
-        in_contact: (T,) bool, where force_error counts (None: ``force > CONTACT_THRESHOLD``).
-        extras: further per-step arrays: ``tank_energy`` (T,), J, when the env reports it (``passivity="tank"``).
-    """
-
-    dt: float
-    rewards: np.ndarray
-    force: np.ndarray
-    success: np.ndarray
-    force_limit: float = np.inf
-    position: np.ndarray | None = None
-    stiffness: np.ndarray | None = None
-    power: np.ndarray | None = None
-    force_error: np.ndarray | None = None
-    in_contact: np.ndarray | None = None
-    extras: Mapping[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt must be positive and finite, got {self.dt!r}")
-        n = len(np.atleast_1d(self.rewards))
-        for name in ("rewards", "force", "success", "position", "stiffness", "power", "force_error", "in_contact"):
-            value = getattr(self, name)
-            if value is None:
-                continue
-            dtype = bool if name in ("success", "in_contact") else np.float64
-            array = np.array(value, dtype=dtype, copy=True)
-            if name in ("position", "stiffness") and array.ndim == 1:
-                array = array[:, None]
-            if len(array) != n:
-                raise ValueError(f"{name} has {len(array)} rows, rewards has {n}")
-            object.__setattr__(self, name, array)
-
-    @property
-    def steps(self) -> int:
-        return len(self.rewards)
-
-
-def contact_force(info: Mapping[str, Any]) -> float:
-    """Contact force magnitude of one step's info, N (see the module docstring)."""
-    if "contact_wrench" in info:
-        return float(np.linalg.norm(np.asarray(info["contact_wrench"], dtype=np.float64)[:3]))
-    if "contact_force_max" in info:
-        return float(info["contact_force_max"])
-    if "contact_force" in info:
-        return float(np.abs(info["contact_force"]))
-    raise KeyError("info has none of contact_wrench, contact_force_max, contact_force")
-
-
-def record_from_infos(
-    infos: Sequence[Mapping[str, Any]],
-    rewards: Sequence[float],
-    dt: float,
-    force_limit: float = np.inf,
-    qd: Sequence[np.ndarray] | None = None,
-) -> EpisodeRecord:
-    """An :class:`EpisodeRecord` from the step infos (not the reset info) and rewards of one episode.
-
-    ``qd`` (one (n_joints,) array per step) supplies joint velocities where the
-    info has none (Cartesian arm envs); ``info["qd"]`` wins when present.
-    """
-    if len(infos) != len(rewards):
-        raise ValueError(f"{len(infos)} infos but {len(rewards)} rewards")
-    first = infos[0]
-    position_key = "ee_pos" if "ee_pos" in first else ("q" if "q" in first else None)
-    power = None
-    if "tau_cmd" in first and ("qd" in first or qd is not None):
-        velocities = [info["qd"] for info in infos] if "qd" in first else list(qd)
-        power = [abs(float(np.dot(info["tau_cmd"], v))) for info, v in zip(infos, velocities, strict=True)]
-    has_error = "force_error" in first
-    return EpisodeRecord(
-        dt=dt,
-        rewards=np.asarray(rewards, dtype=np.float64),
-        force=np.array([contact_force(info) for info in infos]),
-        success=np.array([bool(info.get("is_success", False)) for info in infos]),
-        force_limit=float(force_limit),
-        position=np.array([info[position_key] for info in infos]) if position_key else None,
-        stiffness=np.array([info["K"] for info in infos]) if "K" in first else None,
-        power=None if power is None else np.array(power),
-        force_error=np.array([info["force_error"] for info in infos]) if has_error else None,
-        in_contact=np.array([bool(info["in_contact"]) for info in infos]) if "in_contact" in first else None,
-        extras={"tank_energy": np.array([info["tank_energy"] for info in infos])} if "tank_energy" in first else {},
-    )
 
 
 def episode_return(record: EpisodeRecord) -> float:
@@ -147,8 +45,8 @@ def episode_return(record: EpisodeRecord) -> float:
 
 
 def success(record: EpisodeRecord) -> float:
-    """1.0 if ``is_success`` held at any step (the tasks' success latches or ends the episode), else 0.0."""
-    return float(record.success.any())
+    """1.0 if ``info["is_success"]`` held at the episode's final step (SB3's convention), else 0.0."""
+    return float(record.is_success)
 
 
 def time_to_success(record: EpisodeRecord) -> float:
@@ -158,7 +56,7 @@ def time_to_success(record: EpisodeRecord) -> float:
 
 
 def peak_force(record: EpisodeRecord) -> float:
-    """Largest contact force over the episode, N."""
+    """Largest per-step peak contact force over the episode, N."""
     return float(record.force.max())
 
 
@@ -217,21 +115,120 @@ def stiffness_profile(record: EpisodeRecord) -> np.ndarray:
     return record.stiffness[:, : min(3, record.stiffness.shape[1])].mean(axis=1)
 
 
+def mean_stiffness(record: EpisodeRecord) -> float:
+    """Mean of :func:`stiffness_profile` over the episode, N/m (NaN if not recorded)."""
+    return float(np.mean(stiffness_profile(record)))
+
+
+def stiffness_std(record: EpisodeRecord) -> float:
+    """Standard deviation of :func:`stiffness_profile` over the episode, N/m (NaN if not recorded)."""
+    return float(np.std(stiffness_profile(record)))
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One per-episode metric.
+
+    Attributes:
+        name: its key in tables, CSV columns and JSON.
+        unit: its unit as printed (``"-"`` for none).
+        better: ``"higher"``, ``"lower"`` or ``""`` (descriptive: reported, never ranked).
+        group: the report table it goes in (:data:`TABLE_GROUPS` order).
+        compute: the record -> value function (NaN where undefined).
+        sweep: > 0 to be summarised in robustness sweeps; "holds up best" compares worst cases in
+            increasing ``sweep`` order.
+    """
+
+    name: str
+    unit: str
+    better: str
+    group: str
+    compute: Callable[[EpisodeRecord], float]
+    sweep: int = 0
+
+    def __post_init__(self) -> None:
+        if self.better not in ("higher", "lower", ""):
+            raise ValueError(f"metric {self.name!r}: better must be 'higher', 'lower' or '', got {self.better!r}")
+        if self.group not in TABLE_GROUPS:
+            raise ValueError(f"metric {self.name!r}: group must be one of {TABLE_GROUPS}, got {self.group!r}")
+
+    @property
+    def ranked(self) -> bool:
+        """It has a better direction (verdicts, probability of improvement)."""
+        return bool(self.better)
+
+    @property
+    def higher_is_better(self) -> bool:
+        return self.better == "higher"
+
+    @property
+    def title(self) -> str:
+        """``name (unit)``, for table headers and axes."""
+        return f"{self.name} ({self.unit})"
+
+    def worst(self, means: np.ndarray) -> float:
+        """The worst of ``means`` in this metric's direction (NaNs skipped; the direction's -inf/inf if none)."""
+        finite = np.asarray(means, dtype=float)
+        finite = finite[np.isfinite(finite)]
+        if not finite.size:
+            return -np.inf if self.better != "lower" else np.inf
+        return float(finite.max() if self.better == "lower" else finite.min())
+
+    def key(self, value: float) -> float:
+        """``value`` signed so that larger is better (for sorting)."""
+        return -value if self.better == "lower" else value
+
+
+TABLE_GROUPS = ("Task", "Contact force", "Effort, smoothness and gains")
+"""Report table groups, in order."""
+
+METRICS: dict[str, Metric] = {}
+"""Metric name -> :class:`Metric`, in registration (= table) order."""
+
+
+def register(metric: Metric) -> Metric:
+    """Add ``metric`` to :data:`METRICS` and return it.
+
+    Raises:
+        ValueError: a metric of that name is already registered.
+    """
+    if metric.name in METRICS:
+        raise ValueError(f"metric {metric.name!r} is already registered")
+    METRICS[metric.name] = metric
+    return metric
+
+
+for _metric in (
+    Metric("success", "fraction", "higher", "Task", success, sweep=1),
+    Metric("return", "-", "higher", "Task", episode_return, sweep=3),
+    Metric("time_to_success", "s", "lower", "Task", time_to_success),
+    Metric("peak_force", "N", "lower", "Contact force", peak_force, sweep=2),
+    Metric("mean_force", "N", "", "Contact force", mean_force),
+    Metric("mean_contact_force", "N", "", "Contact force", mean_contact_force),
+    Metric("over_limit_steps", "steps", "lower", "Contact force", over_limit_steps),
+    Metric("over_limit_impulse", "N·s", "lower", "Contact force", over_limit_impulse),
+    Metric("force_rmse", "N", "lower", "Contact force", force_rmse),
+    Metric("energy", "J", "lower", "Effort, smoothness and gains", energy),
+    Metric("rms_jerk", "m/s³", "lower", "Effort, smoothness and gains", rms_jerk),
+    Metric("mean_stiffness", "N/m", "", "Effort, smoothness and gains", mean_stiffness),
+    Metric("stiffness_std", "N/m", "", "Effort, smoothness and gains", stiffness_std),
+):
+    register(_metric)
+
+DESCRIPTIVE = frozenset(name for name, metric in METRICS.items() if not metric.ranked)
+"""Metrics reported but never ranked: no better direction (the tasks want a force in a band, not a small one)."""
+
+
+def ranked() -> list[Metric]:
+    """The registered metrics with a better direction, in order."""
+    return [metric for metric in METRICS.values() if metric.ranked]
+
+
+def sweep_metrics() -> list[Metric]:
+    """The metrics summarised in robustness sweeps, in their "holds up best" order."""
+    return sorted((m for m in METRICS.values() if m.sweep), key=lambda m: m.sweep)
+
+
 def episode_metrics(record: EpisodeRecord) -> dict[str, float]:
     """Every metric of :data:`METRICS` for one episode, as floats (NaN where undefined)."""
-    profile = stiffness_profile(record)
-    return {
-        "success": success(record),
-        "return": episode_return(record),
-        "time_to_success": time_to_success(record),
-        "peak_force": peak_force(record),
-        "mean_force": mean_force(record),
-        "mean_contact_force": mean_contact_force(record),
-        "over_limit_steps": over_limit_steps(record),
-        "over_limit_impulse": over_limit_impulse(record),
-        "force_rmse": force_rmse(record),
-        "energy": energy(record),
-        "rms_jerk": rms_jerk(record),
-        "mean_stiffness": float(np.mean(profile)),
-        "stiffness_std": float(np.std(profile)),
-    }
+    return {name: float(metric.compute(record)) for name, metric in METRICS.items()}

@@ -1,54 +1,48 @@
-"""``impedance-gym eval``: run the configurations, then write the metrics, the plots and the reports.
+"""``impedance-gym eval``: run the configurations, summarise them, then write the metrics, the plots and the reports.
 
-A run directory holds:
+The stages: run (:mod:`impedance_gym.eval.run`, the configurations of
+:mod:`impedance_gym.eval.compare`), summarise (:mod:`impedance_gym.eval.statistics`),
+content (:func:`report_blocks`, here) and render (:mod:`impedance_gym.eval.render`).
+:func:`run_eval` chains them. A run directory holds:
 
 * ``metrics.csv``: one row per episode and configuration (every metric of
   :data:`~impedance_gym.eval.metrics.METRICS`, units there);
 * ``summary.csv``: per configuration and metric, n, mean with its 95 %
-  bootstrap CI, IQM with its CI (rliable);
-* ``results.json``: the run's settings, configurations, summary, probability
-  of improvement, verdicts and first-episode profiles;
-* ``bars.png``, ``profiles.png``, ``stiffness_vs_contact.png``;
-* ``report.md`` and ``report.html``: the tables and who wins each metric;
+  bootstrap CI, IQM with its CI;
+* ``results.json``: the run's settings (with the time each stage took), configurations, summary,
+  probability of improvement, verdicts and first-episode profiles;
+* ``headline.png`` (the trade-off: success against peak contact force, and the learned gain schedule beside
+  the best fixed gain), ``bars.png`` (each family's best), ``bars_detail.png`` (every configuration),
+  ``profiles.png``, ``stiffness_vs_contact.png``;
+* ``report.md`` and ``report.html``: a short verdict, the headline figure, then tables and who wins each metric;
 * with ``--guard``: each configuration also with ``passivity="tank"`` ("<label> +tank") and a "Passivity
   guard" section (:mod:`impedance_gym.eval.guard`);
 * with ``--sweep``: ``robustness.csv``, ``robustness.json``, ``robustness_<sweep>.png`` and a "Robustness"
   section (:mod:`impedance_gym.eval.robustness`); with ``--video N``: ``videos/*.mp4``
   (:mod:`impedance_gym.eval.video`).
+
+Existing output is never overwritten silently: :func:`check_output` refuses a directory that already holds
+a run unless ``overwrite``.
 """
 
 from __future__ import annotations
 
-import html
 import json
-import re
+import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from . import plots
-from .compare import (
-    Configuration,
-    agent_label,
-    evaluate,
-    grid_search,
-    profiles,
-    stiffness_levels,
-)
-from .metrics import DESCRIPTIVE, METRICS
-from .statistics import (
-    DEFAULT_REPS,
-    RLIABLE_METRICS,
-    Verdict,
-    improvement_table,
-    json_safe,
-    summarize,
-    verdicts,
-)
+from .compare import Configuration, build_configurations, profiles
+from .metrics import DESCRIPTIVE, METRICS, TABLE_GROUPS, EpisodeRecord
+from .render import render
+from .run import evaluate
+from .statistics import DEFAULT_REPS, Verdict, improvement_table, json_safe, summarize, verdicts
 
 SIGNIFICANCE_RULE = (
     "A configuration wins a metric significantly when the 95 % percentile-bootstrap CI of its mean overlaps "
@@ -57,144 +51,62 @@ SIGNIFICANCE_RULE = (
     "successful episodes, force RMSE only episodes with contact)."
 )
 
-TABLE_GROUPS = {
-    "Task": ("success", "return", "time_to_success"),
-    "Contact force": (
-        "peak_force",
-        "mean_force",
-        "mean_contact_force",
-        "over_limit_steps",
-        "over_limit_impulse",
-        "force_rmse",
-    ),
-    "Effort, smoothness and gains": ("energy", "rms_jerk", "mean_stiffness", "stiffness_std"),
-}
+OUTPUT_FILES = ("results.json", "report.md", "report.html", "metrics.csv", "summary.csv")
+"""Files whose presence marks a directory as holding a run (refused without ``overwrite``)."""
 
 
-def build_configurations(
-    env_id: str,
-    agents: list[str],
-    baseline: bool,
-    levels: list[str],
-    grid: list[float] = (),
-    grid_seeds: list[int] = (),
-    grid_episodes: int = 10,
-    grid_metric: str = "return",
-    eval_seeds: list[int] = (),
-) -> tuple[list[Configuration], dict[str, Any], dict[str, Any]]:
-    """The configurations to run, the base env kwargs and the run's notes (models loaded, grid searches).
+class OutputError(ValueError):
+    """The output directory cannot be used: it holds a run already (and no overwrite), or it is not writable."""
 
-    Per agent: the agent as trained; if it learns gains, the agent at each fixed level. With ``baseline``:
-    the scripted policy at each level (at the env's default fixed K* when no level is given). With a
-    ``grid`` of K* values, each gain-learning agent and the baseline also run at the value with the best
-    mean ``grid_metric`` over ``grid_episodes`` episodes of each of ``grid_seeds`` ("best fixed").
+
+def check_output(out: Path | str, overwrite: bool = False) -> Path:
+    """``out`` as a Path, after checking it can take a run: created if missing, writable, and holding no run
+    unless ``overwrite``. Nothing is written but an empty probe file, removed again.
 
     Raises:
-        ValueError: an agent trained on another env; nothing to evaluate.
+        OutputError: with the reason, in one line.
     """
-    import gymnasium as gym
-
-    from ..policies import load
-
-    configs: list[Configuration] = []
-    base_kwargs: dict[str, Any] = {}
-    notes: dict[str, Any] = {"models": {}, "grid_search": {}}
-    searched: list[Configuration] = []
-    for source in agents:
-        agent = load(source)
-        if agent.env_id != env_id:
-            raise ValueError(f"agent {source!r} was trained on {agent.env_id!r}, not {env_id!r}")
-        label = agent_label(agent, source)
-        configs.append(Configuration(label, "agent", str(source), agent_gains=agent.config.gains))
-        notes["models"][label] = str(agent.path)
-        if agent.config.gains != "fixed":
-            searched.append(configs[-1])
-        if not base_kwargs:
-            base_kwargs = {k: v for k, v in agent.env_kwargs.items() if k not in ("gains", "fixed_gains")}
-        if agent.config.gains != "fixed" and levels:
-            env = agent.make_env()
-            try:
-                values = stiffness_levels(env, levels)
-            finally:
-                env.close()
-            for level, value in values.items():
-                configs.append(
-                    Configuration(f"{label} K={value:g} ({level})", "agent", str(source), value, level,
-                                  agent_gains=agent.config.gains)
-                )  # fmt: skip
-    if baseline:
-        env = gym.make(env_id, **base_kwargs)
-        try:
-            values = stiffness_levels(env, levels) if levels else {"default": None}
-        finally:
-            env.close()
-        for level, value in values.items():
-            shown = "default K" if value is None else f"K={value:g}"
-            configs.append(
-                Configuration(f"scripted {shown} ({level})", "baseline", env_id, value, level,
-                              tuple(sorted(base_kwargs.items())))
-            )  # fmt: skip
-        searched.append(Configuration("scripted", "baseline", env_id, None, "", tuple(sorted(base_kwargs.items()))))
-    if grid:
-        if set(grid_seeds) & set(eval_seeds):
-            raise ValueError(f"grid seeds {sorted(grid_seeds)} must be held out from the evaluation seeds")
-        for template in searched:
-            best, table = grid_search(template, list(grid), list(grid_seeds), grid_episodes, grid_metric)
-            notes["grid_search"][template.label] = {
-                "metric": grid_metric, "seeds": list(grid_seeds), "episodes_per_seed": grid_episodes, "best_K": best,
-                "grid": table.to_dict(orient="records"),
-            }  # fmt: skip
-            same = next(
-                (c.label for c in configs if (c.kind, c.source, c.fixed_K) == (template.kind, template.source, best)),
-                None,
-            )
-            notes["grid_search"][template.label]["same_as"] = same
-            if same is None:  # else that configuration already is the best fixed one
-                configs.append(
-                    Configuration(f"{template.label} K={best:g} (best fixed)", template.kind, template.source, best,
-                                  "best fixed", template.env_kwargs)
-                )  # fmt: skip
-    if not configs:
-        raise ValueError("nothing to evaluate: give --agents and/or --baseline")
-    labels = [c.label for c in configs]
-    if len(set(labels)) != len(labels):
-        raise ValueError(f"two configurations share a label: {labels}")
-    return configs, base_kwargs, notes
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"output {str(out)!r} exists and is not a directory")
+    present = [name for name in OUTPUT_FILES if (out / name).exists()]
+    if present and not overwrite:
+        raise OutputError(f"output directory {str(out)!r} already holds a run ({present[0]}); pass --overwrite "
+                          "or choose another --out")  # fmt: skip
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-probe-"):
+            pass
+    except OSError as error:
+        raise OutputError(f"output directory {str(out)!r} is not writable: {error.strerror or error}") from None
+    return out
 
 
-def _cell(rows: pd.DataFrame, label: str, metric: str) -> str:
+def _cell(rows: pd.DataFrame, label: str, metric: str, stat: str = "mean") -> str:
     row = rows[(rows["label"] == label) & (rows["metric"] == metric)]
-    if row.empty or int(row["n"].iloc[0]) == 0:
+    if row.empty or int(row["n"].iloc[0]) == 0 or pd.isna(row[stat].iloc[0]):
         return "-"
     r = row.iloc[0]
-    return f"{r['mean']:.4g} [{r['mean_low']:.4g}, {r['mean_high']:.4g}] (n={int(r['n'])})"
+    return f"{r[stat]:.4g} [{r[f'{stat}_low']:.4g}, {r[f'{stat}_high']:.4g}]"
 
 
 def _summary_tables(summary: pd.DataFrame, labels: list[str]) -> dict[str, pd.DataFrame]:
+    """Table group -> configurations x metrics of that group (:data:`METRICS`), ``mean [95 % CI]``; plus n."""
+    n = summary.groupby("label", sort=False)["n"].max()
     tables = {}
-    for title, names in TABLE_GROUPS.items():
-        names = [n for n in names if (summary["metric"] == n).any()]
-        data = {f"{n} ({METRICS[n][0]})": [_cell(summary, label, n) for label in labels] for n in names}
-        tables[title] = pd.DataFrame(data, index=pd.Index(labels, name="configuration"))
+    for group in TABLE_GROUPS:
+        names = [m.name for m in METRICS.values() if m.group == group and (summary["metric"] == m.name).any()]
+        if not names:
+            continue
+        data = {"n (episodes)": [int(n.get(label, 0)) for label in labels]}
+        data |= {METRICS[name].title: [_cell(summary, label, name) for label in labels] for name in names}
+        tables[group] = pd.DataFrame(data, index=pd.Index(labels, name="configuration"))
     return tables
 
 
 def _iqm_table(summary: pd.DataFrame, labels: list[str]) -> pd.DataFrame:
-    data = {}
-    for name in RLIABLE_METRICS:
-        rows = summary[(summary["metric"] == name) & np.isfinite(summary["iqm"].astype(float))]
-        if rows.empty:
-            continue
-        column = []
-        for label in labels:
-            row = rows[rows["label"] == label]
-            column.append(
-                "-"
-                if row.empty
-                else f"{row['iqm'].iloc[0]:.4g} [{row['iqm_low'].iloc[0]:.4g}, "
-                f"{row['iqm_high'].iloc[0]:.4g}] (n={int(row['n'].iloc[0])})"
-            )
-        data[f"{name} ({METRICS[name][0]})"] = column
+    names = [m.name for m in METRICS.values() if m.ranked and (summary["metric"] == m.name).any()]
+    data = {METRICS[name].title: [_cell(summary, label, name, "iqm") for label in labels] for name in names}
     return pd.DataFrame(data, index=pd.Index(labels, name="configuration"))
 
 
@@ -203,9 +115,9 @@ def _poi_table(improvement: pd.DataFrame) -> pd.DataFrame:
         return improvement
     out = pd.DataFrame(
         {
-            "metric": improvement["metric"],
-            "other": improvement["other"],
-            "P(reference better)": [
+            "metric": [METRICS[m].title for m in improvement["metric"]],
+            "other configuration": improvement["other"],
+            "P(reference better) [95 % CI]": [
                 f"{p:.3f} [{lo:.3f}, {hi:.3f}]"
                 for p, lo, hi in zip(improvement["probability"], improvement["low"], improvement["high"], strict=True)
             ],
@@ -215,45 +127,6 @@ def _poi_table(improvement: pd.DataFrame) -> pd.DataFrame:
         }
     )
     return out.reset_index(drop=True)
-
-
-def _markdown_table(frame: pd.DataFrame, index: bool = True) -> str:
-    frame = frame.reset_index() if index else frame
-    header = "| " + " | ".join(str(c) for c in frame.columns) + " |"
-    rule = "|" + "|".join("---" for _ in frame.columns) + "|"
-    body = ["| " + " | ".join(str(v) for v in row) + " |" for row in frame.itertuples(index=False)]
-    return "\n".join([header, rule, *body])
-
-
-def _bold_html(text: str) -> str:
-    return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", html.escape(text))
-
-
-def render(blocks: list[tuple[str, Any]]) -> tuple[str, str]:
-    """(Markdown, HTML) of blocks: ("h1"|"h2", text), ("p", text), ("ul", [text]), ("table", frame), ("img", file)."""
-    md, body = [], []
-    for kind, value in blocks:
-        if kind in ("h1", "h2"):
-            md.append(("# " if kind == "h1" else "## ") + value)
-            body.append(f"<{kind}>{html.escape(value)}</{kind}>")
-        elif kind == "p":
-            md.append(value)
-            body.append(f"<p>{_bold_html(value)}</p>")
-        elif kind == "ul":
-            md.append("\n".join(f"- {item}" for item in value))
-            body.append("<ul>" + "".join(f"<li>{_bold_html(item)}</li>" for item in value) + "</ul>")
-        elif kind == "table":
-            md.append(_markdown_table(value, index=value.index.name is not None))
-            body.append(value.to_html(index=value.index.name is not None, border=1))
-        elif kind == "img":
-            md.append(f"![{value}]({value})")
-            body.append(f'<p><img src="{html.escape(value)}" alt="{html.escape(value)}" style="max-width:100%"></p>')
-    style = "body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;font-size:13px}"
-    page = (
-        f"<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>impedance-gym eval</title>"
-        f"<style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
-    )
-    return "\n\n".join(md) + "\n", page
 
 
 def run_eval(
@@ -273,12 +146,25 @@ def run_eval(
     sweep_episodes: int = 10,
     video: int = 0,
     guard: bool = False,
+    workers: int = 1,
+    progress: bool | None = False,
+    on_done: Callable[[str, list[EpisodeRecord]], None] | None = None,
+    overwrite: bool = False,
+    configs: list[Configuration] | None = None,
+    notes: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Evaluate, then write the run directory ``out`` (see the module docstring); returns results.json's content.
 
     ``sweeps`` (names or ``NAME=TOKEN,...``, :mod:`impedance_gym.eval.robustness`) re-run the configurations over
     ``sweep_episodes`` episodes per seed at each size; ``video`` > 0 renders each configuration's first episodes.
     ``guard`` also runs every configuration with ``passivity="tank"`` (:mod:`impedance_gym.eval.guard`).
+    Rollouts run in ``workers`` processes (:func:`impedance_gym.eval.run.evaluate`; ``progress`` and
+    ``on_done`` are passed on). ``configs`` (with ``notes``) replaces the configurations built from
+    ``agents``, ``baseline``, ``levels`` and ``grid``.
+
+    Raises:
+        ValueError: ``episodes`` < 1, a bad sweep or count, an agent of another env, nothing to evaluate.
+        OutputError: ``out`` holds a run (without ``overwrite``) or is not writable; raised before any rollout.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
@@ -287,28 +173,43 @@ def run_eval(
         from . import guard as passivity_guard
 
         passivity_guard.check_guard(env_id)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    started = time.time()
-    configs, base_kwargs, notes = build_configurations(
-        env_id, agents, baseline, levels, grid, grid_seeds, grid_episodes, grid_metric, eval_seeds=seeds
-    )
+    out = check_output(out, overwrite)
+    timers: dict[str, float] = {}
+    started = time.perf_counter()
+    if configs is None:
+        configs, base_kwargs, notes = build_configurations(
+            env_id, agents, baseline, levels, grid, grid_seeds, grid_episodes, grid_metric, eval_seeds=seeds,
+            workers=workers,
+        )  # fmt: skip
+    else:
+        base_kwargs, notes = {}, notes or {"models": {}, "grid_search": {}}
     if guard:
         configs = configs + passivity_guard.guard_configurations(configs)
-    table, records = evaluate(configs, seeds, episodes)
+    timers["configurations"] = time.perf_counter() - started
+
+    tick = time.perf_counter()
+    table, records = evaluate(configs, seeds, episodes, workers=workers, progress=progress, on_done=on_done)
+    timers["rollouts"] = time.perf_counter() - tick
+
+    tick = time.perf_counter()
     labels = [c.label for c in configs]
     gains_of = {c.label: c.gains for c in configs}
+    family_of = {c.label: c.family for c in configs}
     summary = summarize(table, reps)
     reference = next((c.label for c in configs if c.gains == "learned"), labels[0])
     improvement = improvement_table(table, reference, reps) if len(labels) > 1 else pd.DataFrame()
     found = verdicts(summary, gains_of)
-    elapsed = time.time() - started
+    timers["statistics"] = time.perf_counter() - tick
 
+    tick = time.perf_counter()
     table.to_csv(out / "metrics.csv", index=False)
     summary.to_csv(out / "summary.csv", index=False)
-    plots.bars(summary, out / "bars.png")
-    plots.episode_profiles(records, gains_of, out / "profiles.png")
-    plots.stiffness_vs_contact(records, gains_of, out / "stiffness_vs_contact.png")
+    plots.headline(summary, records, family_of, out / "headline.png", env_name=env_id)
+    plots.bars(summary, family_of, out / "bars.png")
+    plots.bars_detail(summary, family_of, out / "bars_detail.png")
+    plots.episode_profiles(summary, records, family_of, out / "profiles.png")
+    plots.stiffness_vs_contact(records, family_of, out / "stiffness_vs_contact.png")
+    timers["plots"] = time.perf_counter() - tick
 
     settings = {
         "env_id": env_id,
@@ -316,18 +217,20 @@ def run_eval(
         "seeds": list(seeds),
         "episodes_per_configuration": episodes * len(seeds),
         "bootstrap_reps": reps,
+        "workers": workers,
         "base_env_kwargs": base_kwargs,
-        "seconds": round(elapsed, 1),
+        "seconds": round(time.perf_counter() - started, 1),
         "models": notes["models"],
         "grid_search": notes["grid_search"],
     }
     results = {
         "settings": settings,
         "significance_rule": SIGNIFICANCE_RULE,
-        "configurations": [asdict(c) | {"gains": c.gains} for c in configs],
+        "configurations": [asdict(c) | {"gains": c.gains, "family": c.family} for c in configs],
         "summary": summary.to_dict(orient="records"),
         "probability_of_improvement": improvement.to_dict(orient="records"),
         "verdicts": [asdict(v) for v in found],
+        "headline": headline_lines(summary, configs),
         "profiles": profiles(records),
         "episodes": table.to_dict(orient="records"),
     }
@@ -335,10 +238,16 @@ def run_eval(
                                           reps, results)  # fmt: skip
     if guard:
         extra_blocks = passivity_guard.guard_section(table, records, configs, reps, results) + extra_blocks
-    (out / "results.json").write_text(json.dumps(json_safe(results), indent=1, default=str))
-    markdown, page = render(report_blocks(settings, configs, summary, improvement, reference, found) + extra_blocks)
+    tick = time.perf_counter()
+    markdown, page = render(
+        report_blocks(settings, configs, summary, improvement, reference, found, results["headline"]) + extra_blocks,
+        title=f"impedance-gym: {env_id}",
+    )
     (out / "report.md").write_text(markdown)
     (out / "report.html").write_text(page)
+    timers["report"] = time.perf_counter() - tick
+    settings["stage_seconds"] = {k: round(v, 3) for k, v in timers.items()}
+    (out / "results.json").write_text(json.dumps(json_safe(results), indent=1, default=str))
     return results
 
 
@@ -385,6 +294,65 @@ def _robustness_and_videos(
     return blocks
 
 
+def _fmt_ci(summary: pd.DataFrame, label: str, metric: str) -> str:
+    row = summary[(summary["label"] == label) & (summary["metric"] == metric)]
+    if row.empty or int(row["n"].iloc[0]) == 0:
+        return "-"
+    r = row.iloc[0]
+    precision = ".2f" if METRICS[metric].unit == "fraction" else ".3g"
+    return f"{r['mean']:{precision}} [{r['mean_low']:{precision}}, {r['mean_high']:{precision}}]"
+
+
+def _separated(summary: pd.DataFrame, a: str, b: str, metric: str) -> bool:
+    """The 95 % CIs of a's and b's means do not overlap (the significance rule)."""
+    ra = summary[(summary["label"] == a) & (summary["metric"] == metric)]
+    rb = summary[(summary["label"] == b) & (summary["metric"] == metric)]
+    if ra.empty or rb.empty:
+        return False
+    ra, rb = ra.iloc[0], rb.iloc[0]
+    return bool(ra["mean_low"] > rb["mean_high"] or rb["mean_low"] > ra["mean_high"])
+
+
+def headline_lines(summary: pd.DataFrame, configs: list[Configuration]) -> list[str]:
+    """The short verdict: per headline metric (success, peak force), the best learned-gain configuration
+    against the best other one, with CIs and whether the difference is significant; then the overall best."""
+    from .plots import HEADLINE_METRICS, headline_rank
+
+    labels = [c.label for c in configs]
+    family_of = {c.label: c.family for c in configs}
+    ranked = headline_rank(summary, labels)
+    learned = [label for label in ranked if family_of[label] == "learned"]
+    others = [label for label in ranked if family_of[label] != "learned"]
+    lines = []
+    if learned and others:
+        a, b = learned[0], others[0]
+        for metric in HEADLINE_METRICS:
+            if not (summary["metric"] == metric).any():
+                continue
+            m = METRICS[metric]
+            mean = {x: float(summary[(summary["label"] == x) & (summary["metric"] == metric)]["mean"].iloc[0])
+                    for x in (a, b)}  # fmt: skip
+            if mean[a] == mean[b]:
+                relation = "equal"
+            else:
+                relation = "better" if m.key(mean[a]) > m.key(mean[b]) else "worse"
+            significance = (
+                "significant (95 % CIs do not overlap)"
+                if _separated(summary, a, b, metric)
+                else "not significant (95 % CIs overlap)"
+            )
+            lines.append(
+                f"**{m.title}**: learned gains {_fmt_ci(summary, a, metric)} ({a}) against {family_of[b]} "
+                f"{_fmt_ci(summary, b, metric)} ({b}): {relation}, {significance}."
+            )
+    if ranked:
+        best = ranked[0]
+        lines.append(
+            f"Best on the trade-off (highest success, then lowest peak force): **{best}** ({family_of[best]})."
+        )
+    return lines
+
+
 def _tally(found: list[Verdict], gains_of: dict[str, str]) -> str:
     """One sentence: on which ranked metrics learned or fixed gains have the best mean, and where significantly."""
     parts = []
@@ -407,31 +375,49 @@ def report_blocks(
     improvement: pd.DataFrame,
     reference: str,
     found: list[Verdict],
+    headline: list[str] | None = None,
 ) -> list[tuple[str, Any]]:
-    """The report's content, in order (see :func:`render`)."""
+    """The report's content, in order (blocks of :func:`impedance_gym.eval.render.render`)."""
     labels = [c.label for c in configs]
+    gains_of = {c.label: c.gains for c in configs}
     n_episodes = settings["episodes_per_configuration"]
+    verdict = list(headline if headline is not None else headline_lines(summary, configs))
+    verdict.append(_tally(found, gains_of).replace("In short: ", "Over all ranked metrics: "))
     blocks: list[tuple[str, Any]] = [
         ("h1", f"Evaluation on {settings['env_id']}"),
+        ("verdict", verdict),
+        (
+            "figure",
+            (
+                "headline.png",
+                "Left: the task's trade-off, mean success (final step) against mean per-episode peak contact "
+                "force, 95 % bootstrap CIs on both. Right: the learned gain schedule (K*, translational mean) "
+                "and the contact force over the learned agent's median-return episode, beside the best "
+                "fixed-gain configuration on the same episode.",
+            ),
+        ),
         (
             "p",
             f"{len(configs)} configurations, {settings['episodes_per_seed']} episodes per evaluation seed, seeds "
             f"{settings['seeds']}: n = {n_episodes} episodes per configuration (the same episodes for every "
-            f"configuration). Wall time {settings['seconds']} s.",
+            f"configuration; episode i of seed s is reset with seed 1000 s + i). Wall time {settings['seconds']} s.",
         ),
         ("h2", "Who wins"),
         ("p", SIGNIFICANCE_RULE),
         ("ul", [v.sentence for v in found]),
-        ("p", _tally(found, {c.label: c.gains for c in configs})),
+    ]
+    for title, frame in _summary_tables(summary, labels).items():
+        blocks += [("h2", f"{title}: means with 95 % bootstrap CIs"), ("table", frame)]
+    blocks += [
         ("h2", "Configurations"),
         (
             "table",
             pd.DataFrame(
                 {
-                    "kind": [c.kind for c in configs],
+                    "family": [c.family for c in configs],
                     "gains": [c.gains for c in configs],
                     "fixed K* (N/m)": ["-" if c.fixed_K is None else f"{c.fixed_K:g}" for c in configs],
-                    "source": [c.source for c in configs],
+                    "source": [settings.get("models", {}).get(c.label, c.source) for c in configs],
                 },
                 index=pd.Index(labels, name="configuration"),
             ),
@@ -440,12 +426,10 @@ def report_blocks(
             "p",
             "Fixed levels: medium is the env's default fixed K*, low a third of it, high three times it (clipped to "
             "the gain bounds). An agent at a fixed level keeps its trajectory; its damping ratio and M* are held "
-            "at the env's default fixed values. Scripted baselines run in a gains='fixed' env at that K*.",
+            "at the env's default fixed values. Scripted baselines run in a gains='fixed' env at that K*. "
+            "Agent sources are shipped names (policies/pretrained/) or run folders.",
         ),
     ]
-    if settings.get("models"):
-        blocks.append(("p", "Agent models loaded:"))
-        blocks.append(("ul", [f"{label}: {path}" for label, path in settings["models"].items()]))
     for label, search in settings.get("grid_search", {}).items():
         blocks.append(
             (
@@ -463,27 +447,25 @@ def report_blocks(
         grid = pd.DataFrame(search["grid"])
         grid.index = pd.Index([f"{k:g}" for k in grid.pop("K")], name="K* (N/m)")
         grid["mean"] = [f"{v:.4g}" for v in grid["mean"]]
-        blocks.append(("table", grid.rename(columns={"mean": f"mean {search['metric']}"})))
-    blocks.append(("h2", "Means with 95 % bootstrap CIs"))
-    for title, frame in _summary_tables(summary, labels).items():
-        blocks += [("p", f"**{title}**"), ("table", frame)]
+        blocks.append(("table", grid.rename(columns={"mean": f"mean {search['metric']}", "n": "n (episodes)"})))
     blocks += [
-        ("h2", "IQM (rliable, 95 % stratified-bootstrap CIs)"),
+        ("h2", "IQM (interquartile mean, 95 % bootstrap CIs)"),
         ("table", _iqm_table(summary, labels)),
-        ("h2", f"Probability of improvement of {reference} (rliable)"),
+        ("h2", f"Probability of improvement of {reference}"),
         (
             "p",
             "P(a random episode of the reference is better than one of the other configuration), in the metric's "
-            "better direction; ties count one half. 0.5 means no difference.",
+            "better direction; ties count one half. 0.5 means no difference. 95 % bootstrap CIs.",
         ),
     ]
     if not improvement.empty:
         blocks.append(("table", _poi_table(improvement)))
     blocks += [
-        ("h2", "Plots"),
-        ("img", "bars.png"),
-        ("img", "profiles.png"),
-        ("img", "stiffness_vs_contact.png"),
+        ("h2", "More plots"),
+        ("figure", ("bars.png", "The best configuration of each family (by success, then peak force).")),
+        ("figure", ("bars_detail.png", "Every configuration, grouped by family.")),
+        ("figure", ("profiles.png", "Stiffness and contact force over the first episode, one line per family.")),
+        ("figure", ("stiffness_vs_contact.png", "K* against contact force at every step (learned gains).")),
         (
             "p",
             "Robustness sweeps (model error, F/T noise and delay, hole-pose error) run only with --sweep. "
@@ -492,3 +474,11 @@ def report_blocks(
         ),
     ]
     return blocks
+
+
+def stage_share(results: dict[str, Any], total_seconds: float) -> dict[str, float]:
+    """Seconds per stage of a run (``results["settings"]["stage_seconds"]``) and the start-up before it
+    (``total_seconds`` minus the stages), for the demo's timing line."""
+    stages = dict(results["settings"].get("stage_seconds", {}))
+    stages["start-up and the rest"] = max(0.0, total_seconds - sum(stages.values()))
+    return stages

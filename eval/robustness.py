@@ -31,9 +31,10 @@ replaces the default one.
 Statistics per (sweep, point, configuration) and metric: the mean with its 95 %
 percentile-bootstrap CI (:func:`impedance_gym.eval.statistics.bootstrap_mean_ci`)
 and the main comparison's significance rule (:func:`~impedance_gym.eval.statistics.verdicts`:
-CIs that do not overlap). "Holds up best" (:func:`holds_up_best`): the highest
-worst-case mean success over the sweep's points, then the lowest worst-case
-mean peak force, then the highest worst-case mean return.
+CIs that do not overlap). "Holds up best" (:func:`holds_up_best`): compare the
+worst-case means over the sweep's points of :data:`SWEEP_METRICS` in order
+(by default the highest worst mean success, then the lowest worst mean peak
+force, then the highest worst mean return), each in its metric's direction.
 """
 
 from __future__ import annotations
@@ -50,12 +51,14 @@ import numpy as np
 import pandas as pd
 
 from ..envs.feedback import SensorRealism
-from .compare import Configuration, evaluate
-from .metrics import METRICS
+from .compare import Configuration
+from .metrics import METRICS, sweep_metrics
+from .run import evaluate
 from .statistics import DEFAULT_REPS, Verdict, bootstrap_mean_ci, json_safe, verdicts
 
-SWEEP_METRICS = ("success", "peak_force", "return")
-"""Metrics summarised and judged at each sweep point."""
+SWEEP_METRICS = tuple(m.name for m in sweep_metrics())
+"""Metrics summarised and judged at each sweep point, in "holds up best" order (``Metric.sweep`` in
+:data:`~impedance_gym.eval.metrics.METRICS`)."""
 
 PLOTTED_METRICS = ("success", "peak_force")
 
@@ -304,6 +307,7 @@ def run_sweeps(
     seeds: Sequence[int],
     episodes: int,
     log: Callable[[str], None] | None = None,
+    workers: int = 1,
 ) -> pd.DataFrame:
     """Run every configuration at every point of every sweep: one row per (sweep, point, configuration, seed,
     episode) with ``sweep``, ``point`` (token), ``point_label``, ``size`` (sweep unit), ``nominal`` and the
@@ -321,7 +325,7 @@ def run_sweeps(
         for point in sweep.points:
             if log is not None:
                 log(f"sweep {sweep.name}: {point.label}")
-            table, _ = evaluate(point_configurations(configs, point), list(seeds), episodes)
+            table, _ = evaluate(point_configurations(configs, point), list(seeds), episodes, workers=workers)
             table.insert(0, "nominal", point.nominal)
             table.insert(0, "size", point.size)
             table.insert(0, "point_label", point.label)
@@ -340,7 +344,7 @@ def summarize_sweeps(table: pd.DataFrame, reps: int = DEFAULT_REPS) -> pd.DataFr
         for name in SWEEP_METRICS:
             mean, low, high, n = bootstrap_mean_ci(group[name].to_numpy(dtype=float), reps)
             rows.append(dict(zip(keys, key, strict=True)) | dict(
-                metric=name, unit=METRICS[name][0], n=n, mean=mean, mean_low=low, mean_high=high,
+                metric=name, unit=METRICS[name].unit, n=n, mean=mean, mean_low=low, mean_high=high,
             ))  # fmt: skip
     return pd.DataFrame(rows)
 
@@ -371,21 +375,23 @@ def _finite_means(rows: pd.DataFrame, metric: str) -> np.ndarray:
     return values[np.isfinite(values)]
 
 
-def holds_up_best(summary: pd.DataFrame) -> tuple[str, dict[str, tuple[float, float, float]]]:
-    """(label, label -> (worst mean success, worst mean peak force, worst mean return)) over one sweep's points.
+def _rank_key(worst: tuple[float, ...]) -> tuple[float, ...]:
+    """Worst-case means signed so that larger is better, in :data:`SWEEP_METRICS` order."""
+    return tuple(METRICS[name].key(value) for name, value in zip(SWEEP_METRICS, worst, strict=True))
 
-    Worst means the lowest mean success and return and the highest mean peak force (NaN means are skipped).
-    The best has the highest worst success, then the lowest worst peak force, then the highest worst return.
+
+def holds_up_best(summary: pd.DataFrame) -> tuple[str, dict[str, tuple[float, ...]]]:
+    """(label, label -> worst mean of each of :data:`SWEEP_METRICS`) over one sweep's points.
+
+    Worst is in each metric's direction (:meth:`~impedance_gym.eval.metrics.Metric.worst`; NaN means skipped).
+    The best compares the worst cases in :data:`SWEEP_METRICS` order (by default: highest worst success, then
+    lowest worst peak force, then highest worst return).
     """
-    worst = {}
-    for label, group in summary.groupby("label", sort=False):
-        success, force, ret = (_finite_means(group, m) for m in ("success", "peak_force", "return"))
-        worst[label] = (
-            float(success.min()) if len(success) else -np.inf,
-            float(force.max()) if len(force) else np.inf,
-            float(ret.min()) if len(ret) else -np.inf,
-        )
-    best = max(worst, key=lambda label: (worst[label][0], -worst[label][1], worst[label][2]))
+    worst = {
+        label: tuple(METRICS[name].worst(_finite_means(group, name)) for name in SWEEP_METRICS)
+        for label, group in summary.groupby("label", sort=False)
+    }
+    best = max(worst, key=lambda label: _rank_key(worst[label]))
     return best, worst
 
 
@@ -407,12 +413,17 @@ def sweep_verdict(summary: pd.DataFrame, sweep: Sweep, gains_of: Mapping[str, st
         return SweepVerdict(sweep.name, "", {}, tuple(found), {k: tuple(v) for k, v in not_significant.items()},
                             sentence)  # fmt: skip
     best, worst = holds_up_best(rows)
-    ranked = sorted(worst, key=lambda label: (worst[label][0], -worst[label][1], worst[label][2]), reverse=True)
+    ranked = sorted(worst, key=lambda label: _rank_key(worst[label]), reverse=True)
     runner = ranked[1]
 
     def describe(label: str) -> str:
-        success, force, ret = worst[label]
-        return f"worst mean success {success:.3g}, worst mean peak force {force:.4g} N, worst mean return {ret:.4g}"
+        units = {
+            name: "" if METRICS[name].unit in ("-", "fraction") else f" {METRICS[name].unit}" for name in SWEEP_METRICS
+        }
+        return ", ".join(
+            f"worst mean {name} {value:.4g}{units[name]}"
+            for name, value in zip(SWEEP_METRICS, worst[label], strict=True)
+        )
 
     sizes = ", ".join(p.label for p in sweep.points)
     if worst[best] == worst[runner]:
@@ -429,7 +440,8 @@ def sweep_verdict(summary: pd.DataFrame, sweep: Sweep, gains_of: Mapping[str, st
     parts = [head]
     for name in SWEEP_METRICS:
         parts.append(_significance_sentence(name, [(label, v) for label, v in found if v.metric == name], sweep))
-    return SweepVerdict(sweep.name, best, {k: v[0] for k, v in worst.items()}, tuple(found),
+    success_at = SWEEP_METRICS.index("success") if "success" in SWEEP_METRICS else 0
+    return SweepVerdict(sweep.name, best, {k: v[success_at] for k, v in worst.items()}, tuple(found),
                         {k: tuple(v) for k, v in not_significant.items()}, " ".join(parts))  # fmt: skip
 
 
@@ -492,7 +504,7 @@ def plot_sweep(summary: pd.DataFrame, sweep: Sweep, path: Path, metrics: Sequenc
         if name == "success":
             ax.set_ylim(-0.05, 1.05)
         ax.set_xlabel(sweep.axis)
-        ax.set_ylabel(f"{name} ({METRICS[name][0]})")
+        ax.set_ylabel(METRICS[name].title)
         ax.set_title(f"{name}: mean, 95 % bootstrap CI")
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7)
@@ -616,7 +628,7 @@ def report_blocks(results: Mapping[str, Any], sweeps: Sequence[Sweep]) -> list[t
         ]
         for name in PLOTTED_METRICS:
             blocks += [
-                ("p", f"{name} ({METRICS[name][0]}), mean [95 % CI]:"),
+                ("p", f"{METRICS[name].title}, mean [95 % CI]:"),
                 ("table", metric_table(summary, sweep, name)),
             ]
         blocks.append(("img", results["plots"][sweep.name]))

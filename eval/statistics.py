@@ -1,4 +1,4 @@
-"""Statistics over episodes: means with bootstrap CIs, IQM and probability of improvement (rliable), winners.
+"""Statistics over episodes: means with bootstrap CIs, IQM and probability of improvement, winners.
 
 Every statistic is over the episodes of a configuration (all evaluation seeds
 pooled, NaN episodes dropped; ``n`` is the number kept). Significance rule,
@@ -6,110 +6,143 @@ used everywhere here: two configurations differ significantly on a metric
 when the 95 % percentile-bootstrap CIs of their means do not overlap. (This is
 conservative: non-overlap implies a significant difference, not the converse.)
 The probability of improvement is reported beside it, not used to decide.
+
+The estimators are rliable's (Agarwal et al. 2021; one task, so its stratified
+bootstrap is the plain one): the IQM is the 25 % trimmed mean
+(``scipy.stats.trim_mean``), the probability of improvement is the
+Mann-Whitney U statistic of X over Y divided by ``m * n`` (ties count one
+half), and every CI is the percentile interval of ``reps`` bootstrap
+resamples. They are computed here in vectorised numpy: the resamples are one
+``(reps, n)`` index array, and U comes from the rank sums of each resample,
+in batches. tests/test_eval_metrics.py checks the results against rliable on
+fixed data, within its bootstrap noise.
 """
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from scipy.stats import rankdata
 
-from .metrics import DESCRIPTIVE, METRICS
+from .metrics import METRICS
 
 CONFIDENCE = 0.95
 DEFAULT_REPS = 2000
-RLIABLE_METRICS = ("success", "return", "peak_force", "over_limit_impulse", "force_rmse", "energy")
-"""Metrics that get rliable's IQM and probability of improvement (its bootstrap costs about 0.5 s per call)."""
+_BATCH_ELEMENTS = 4_000_000
+"""Rank resamples in batches of about this many elements (bounds the memory of probability_of_improvement)."""
+
+
+def _finite(values: Any) -> np.ndarray:
+    values = np.asarray(values, dtype=np.float64).ravel()
+    return values[np.isfinite(values)]
+
+
+def _resample(values: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarray:
+    """(reps, n) bootstrap resamples of ``values`` (n,), drawn with replacement in one array operation."""
+    return values[rng.integers(0, len(values), size=(reps, len(values)))]
+
+
+def _interval(estimates: np.ndarray, confidence: float) -> tuple[float, float]:
+    alpha = (1 - confidence) / 2
+    low, high = np.percentile(estimates, [100 * alpha, 100 * (1 - alpha)])
+    return float(low), float(high)
 
 
 def bootstrap_mean_ci(
     values: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0, confidence: float = CONFIDENCE
 ) -> tuple[float, float, float, int]:
     """(mean, CI low, CI high, n) of the finite entries: percentile bootstrap of the mean (NaNs if n = 0)."""
-    values = np.asarray(values, dtype=np.float64)
-    values = values[np.isfinite(values)]
+    values = _finite(values)
     n = len(values)
     if n == 0:
         return float("nan"), float("nan"), float("nan"), 0
-    rng = np.random.default_rng(seed)
-    means = values[rng.integers(0, n, size=(reps, n))].mean(axis=1)
-    alpha = (1 - confidence) / 2
-    low, high = np.quantile(means, [alpha, 1 - alpha])
-    return float(values.mean()), float(low), float(high), n
+    means = _resample(values, reps, np.random.default_rng(seed)).mean(axis=1)
+    return (float(values.mean()), *_interval(means, confidence), n)
 
 
-def _rliable():
-    from rliable import library as rly
-    from rliable import metrics as rmetrics
+def trimmed_mean(values: np.ndarray, axis: int = -1) -> np.ndarray:
+    """The 25 % trimmed mean (IQM) along ``axis``: ``int(0.25 n)`` lowest and highest cut, as scipy's trim_mean."""
+    values = np.sort(np.asarray(values, dtype=np.float64), axis=axis)
+    n = values.shape[axis]
+    cut = int(0.25 * n)
+    return np.take(values, np.arange(cut, n - cut), axis=axis).mean(axis=axis)
 
-    return rly, rmetrics
 
-
-def iqm_ci(values: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0) -> tuple[float, float, float]:
-    """(IQM, CI low, CI high) of the finite entries with rliable (stratified bootstrap); NaNs if fewer than 2."""
-    values = np.asarray(values, dtype=np.float64)
-    values = values[np.isfinite(values)]
+def iqm_ci(
+    values: np.ndarray, reps: int = DEFAULT_REPS, seed: int = 0, confidence: float = CONFIDENCE
+) -> tuple[float, float, float]:
+    """(IQM, CI low, CI high) of the finite entries, percentile bootstrap; NaNs if fewer than 2."""
+    values = _finite(values)
     if len(values) < 2:
         return float("nan"), float("nan"), float("nan")
-    rly, rmetrics = _rliable()
-    with warnings.catch_warnings():  # arch: "random_state is deprecated" (rliable passes a RandomState)
-        warnings.simplefilter("ignore", FutureWarning)
-        point, interval = rly.get_interval_estimates(
-            {"x": values[:, None]},
-            lambda scores: np.array([rmetrics.aggregate_iqm(scores)]),
-            reps=reps,
-            random_state=np.random.RandomState(seed),
-        )
-    return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
+    estimates = trimmed_mean(_resample(values, reps, np.random.default_rng(seed)), axis=1)
+    return (float(trimmed_mean(values)), *_interval(estimates, confidence))
+
+
+def improvement_probability(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) + P(X = Y) / 2 of each row pair: the Mann-Whitney U of x over y / (m n).
+
+    Args:
+        x: (..., m) samples of X.
+        y: (..., n) samples of Y (same leading shape).
+
+    Returns:
+        (...,) probabilities, from the rank sums of each row of ``concat(x, y)`` (average ranks for ties).
+    """
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    m, n = x.shape[-1], y.shape[-1]
+    ranks = rankdata(np.concatenate([x, y], axis=-1), axis=-1)
+    u = ranks[..., :m].sum(axis=-1) - m * (m + 1) / 2
+    return u / (m * n)
 
 
 def probability_of_improvement(
-    x: np.ndarray, y: np.ndarray, higher_is_better: bool = True, reps: int = DEFAULT_REPS, seed: int = 0
+    x: np.ndarray,
+    y: np.ndarray,
+    higher_is_better: bool = True,
+    reps: int = DEFAULT_REPS,
+    seed: int = 0,
+    confidence: float = CONFIDENCE,
 ) -> tuple[float, float, float]:
-    """(P(X better than Y), CI low, CI high) with rliable (Mann-Whitney, ties count 1/2); NaNs if either is empty."""
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    x, y = x[np.isfinite(x)], y[np.isfinite(y)]
+    """(P(X better than Y), CI low, CI high); x and y resampled independently; NaNs if either has < 2 values."""
+    x, y = _finite(x), _finite(y)
     if len(x) < 2 or len(y) < 2:
         return float("nan"), float("nan"), float("nan")
     if not higher_is_better:
         x, y = -x, -y
-    rly, rmetrics = _rliable()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        point, interval = rly.get_interval_estimates(
-            {"xy": (x[:, None], y[:, None])},
-            rmetrics.probability_of_improvement,
-            reps=reps,
-            random_state=np.random.RandomState(seed),
-        )
-    return float(point["xy"]), float(interval["xy"][0]), float(interval["xy"][1])
+    rng = np.random.default_rng(seed)
+    xs, ys = _resample(x, reps, rng), _resample(y, reps, rng)
+    batch = max(1, _BATCH_ELEMENTS // (len(x) + len(y)))
+    estimates = np.concatenate(
+        [improvement_probability(xs[i : i + batch], ys[i : i + batch]) for i in range(0, reps, batch)]
+    )
+    return (float(improvement_probability(x, y)), *_interval(estimates, confidence))
 
 
 def ranked_metrics(table: pd.DataFrame) -> list[str]:
     """Metrics of :data:`METRICS` with a direction and at least one finite value in ``table``."""
     return [
         name
-        for name in METRICS
-        if name not in DESCRIPTIVE and name in table and np.isfinite(table[name].to_numpy(dtype=float)).any()
+        for name, metric in METRICS.items()
+        if metric.ranked and name in table and np.isfinite(table[name].to_numpy(dtype=float)).any()
     ]
 
 
 def summarize(table: pd.DataFrame, reps: int = DEFAULT_REPS) -> pd.DataFrame:
-    """One row per (label, metric): n, mean, mean_low, mean_high, iqm, iqm_low, iqm_high (NaN outside
-    :data:`RLIABLE_METRICS`), unit."""
+    """One row per (label, metric of :data:`METRICS` in ``table``): label, metric, unit, n, mean, mean_low,
+    mean_high (95 % bootstrap CI of the mean), iqm, iqm_low, iqm_high (its CI)."""
     rows = []
     for label, group in table.groupby("label", sort=False):
-        for name, (unit, _) in METRICS.items():
+        for name, metric in METRICS.items():
             if name not in group:
                 continue
             values = group[name].to_numpy(dtype=float)
             mean, low, high, n = bootstrap_mean_ci(values, reps)
-            nan3 = (float("nan"),) * 3
-            iqm, iqm_low, iqm_high = iqm_ci(values, reps) if name in RLIABLE_METRICS else nan3
+            iqm, iqm_low, iqm_high = iqm_ci(values, reps)
+            unit = metric.unit
             rows.append(
                 dict(
                     label=label, metric=name, unit=unit, n=n, mean=mean, mean_low=low, mean_high=high,
@@ -120,13 +153,11 @@ def summarize(table: pd.DataFrame, reps: int = DEFAULT_REPS) -> pd.DataFrame:
 
 
 def improvement_table(table: pd.DataFrame, reference: str, reps: int = DEFAULT_REPS) -> pd.DataFrame:
-    """P(reference better than each other) per ranked metric of :data:`RLIABLE_METRICS`, with its 95 % CI and sizes."""
+    """P(reference better than each other) per ranked metric, with its 95 % CI and sizes."""
     rows = []
     ref = table[table["label"] == reference]
     for name in ranked_metrics(table):
-        if name not in RLIABLE_METRICS:
-            continue
-        higher = METRICS[name][1]
+        higher = METRICS[name].higher_is_better
         for label, group in table.groupby("label", sort=False):
             if label == reference:
                 continue
@@ -167,13 +198,13 @@ def _fmt(value: float) -> str:
 def verdicts(summary: pd.DataFrame, gains_of: dict[str, str]) -> list[Verdict]:
     """A :class:`Verdict` per ranked metric; ``gains_of`` maps label -> "learned", "fixed" or "fixed (trained)"."""
     out = []
-    for name in METRICS:
-        if name in DESCRIPTIVE:
+    for name, metric in METRICS.items():
+        if not metric.ranked:
             continue
         rows = summary[(summary["metric"] == name) & (summary["n"] > 0)]
         if rows.empty:
             continue
-        unit, higher = METRICS[name]
+        unit, higher = metric.unit, metric.higher_is_better
         rows = rows.sort_values("mean", ascending=not higher, kind="stable")
         best = rows.iloc[0]
         others = rows.iloc[1:]

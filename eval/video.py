@@ -3,7 +3,8 @@
 Each configuration's env is built with ``render_mode="rgb_array"`` (robosuite's
 offscreen renderer, 320x240 from the task's camera; without a GPU MuJoCo
 renders with ``MUJOCO_GL=osmesa`` or Mesa's EGL, about 70 ms a frame) and
-replays the first N episodes of the evaluation, in its order (episode i of
+replays the first N episodes of the evaluation, in its order, through the
+one rollout loop (:func:`impedance_gym.policies.run_episode`; episode i of
 seed s is reset with seed ``1000 * s + i``): the same episodes the metrics
 describe, since rendering does not change the rollout. Frames are written
 with imageio's ffmpeg plugin (the ``eval`` extra: imageio, imageio-ffmpeg).
@@ -19,7 +20,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from .compare import SEED_STRIDE, Configuration, build
+from ..policies.rollout import episode_seed, run_episode
+from .compare import Configuration
 
 
 class VideoUnavailableError(RuntimeError):
@@ -76,19 +78,12 @@ def record_videos(
     written = []
     for config in configs:
         rendering = dataclasses.replace(config, env_kwargs=(*config.env_kwargs, ("render_mode", "rgb_array")))
-        policy, env = build(rendering)
+        policy, env = rendering.build()
         try:
             fps = float(env.unwrapped.control_freq)
             for seed, episode in episode_order(seeds, episodes, count):
-                obs, _ = env.reset(seed=SEED_STRIDE * seed + episode)
-                if hasattr(policy, "reset"):
-                    policy.reset()
-                frames, done = [env.render()], False
-                while not done:
-                    action, _ = policy.predict(obs, deterministic=True)
-                    obs, _, terminated, truncated, _ = env.step(action)
-                    frames.append(env.render())
-                    done = terminated or truncated
+                frames: list[np.ndarray] = []
+                run_episode(policy, env, episode_seed(seed, episode), on_step=lambda e, f=frames: f.append(e.render()))
                 path = out_dir / video_name(config.label, seed, episode)
                 # 320x240 is a multiple of 16, so ffmpeg keeps the size; yuv420p plays in browsers.
                 imageio.mimwrite(path, np.stack(frames), fps=fps, codec="libx264", macro_block_size=16,

@@ -4,14 +4,15 @@
 * :func:`scripted_policy`: the scripted virtual-trajectory baseline of a task.
 * :class:`FixedGainsWrapper` / :class:`FixedGainsPolicy`: an agent's gain outputs replaced by constants.
 * :class:`ResidualWrapper`: an agent that corrects a scripted baseline's trajectory and sets the gains.
-* :func:`run_episodes`: returns, lengths and successes of a policy on one env.
+* :func:`rollout` / :func:`run_episode`: the one rollout loop, one :class:`EpisodeRecord` per episode (seeding rule
+  :func:`episode_seed`); :func:`run_episodes`: returns, lengths and successes from it.
 """
 
 from .agent import Agent, AgentNotFoundError, load, pretrained
 from .artifacts import AgentSpec, MissingCheckpointError
 from .fixed_gains import FixedGainsPolicy, FixedGainsWrapper, gain_overrides
 from .residual import ResidualWrapper
-from .rollout import EpisodeStats, run_episodes
+from .rollout import EpisodeRecord, EpisodeStats, episode_seed, rollout, run_episode, run_episodes
 from .scripted import (
     SCRIPTED_POLICIES,
     NoScriptedPolicyError,
@@ -24,6 +25,7 @@ __all__ = [
     "Agent",
     "AgentNotFoundError",
     "AgentSpec",
+    "EpisodeRecord",
     "EpisodeStats",
     "FixedGainsPolicy",
     "FixedGainsWrapper",
@@ -31,9 +33,12 @@ __all__ = [
     "NoScriptedPolicyError",
     "ResidualWrapper",
     "ScriptedPolicy",
+    "episode_seed",
     "gain_overrides",
     "load",
     "pretrained",
+    "rollout",
+    "run_episode",
     "run_episodes",
     "scripted_policy",
 ]

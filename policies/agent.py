@@ -119,6 +119,19 @@ def _resolve(name_or_path: str | Path, snapshot: str) -> tuple[Path, Path, Path 
     return config, directory / files["model"], normalizer
 
 
+def agent_spec(name_or_path: str | Path, snapshot: str = "best") -> AgentSpec:
+    """The recorded configuration of a shipped agent or a run folder, without loading its model.
+
+    Raises:
+        AgentNotFoundError: neither a shipped name nor a folder.
+        MissingCheckpointError: the folder has no such snapshot or no config.yaml.
+    """
+    config, _, _ = _resolve(name_or_path, snapshot)
+    if not config.is_file():
+        raise MissingCheckpointError("the agent has no config.yaml", config)
+    return AgentSpec.read(config)
+
+
 def load(
     name_or_path: str | Path,
     snapshot: str = "best",

@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pandas as pd
 import pytest
 from helpers import run_cli
 
-from impedance_gym.eval.compare import Configuration, evaluate, stiffness_levels
+from impedance_gym.eval.compare import Configuration, stiffness_levels
 from impedance_gym.eval.metrics import METRICS
+from impedance_gym.eval.run import evaluate
 
 UNIT_MASS = "impedance_gym/UnitMass-v0"
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-
 
 
 @pytest.fixture(scope="module")
@@ -76,11 +75,31 @@ def test_every_configuration_meets_the_same_episodes():
     assert (table["mean_stiffness"] == 300.0).all() and len(records["a"]) == 4
 
 
+def test_two_processes_give_the_records_of_one():
+    configs = [Configuration("a", "baseline", UNIT_MASS), Configuration("b", "baseline", UNIT_MASS, 900.0, "high")]
+    finished = []
+    table1, records1 = evaluate(configs, seeds=[0, 1], episodes=3, workers=1)
+    table2, records2 = evaluate(
+        configs, seeds=[0, 1], episodes=3, workers=2, on_done=lambda label, r: finished.append(label)
+    )
+    assert sorted(finished) == ["a", "b"]
+    pd.testing.assert_frame_equal(table1, table2)
+    for label in ("a", "b"):
+        assert [(r.seed, r.episode) for r in records2[label]] == [(s, i) for s in (0, 1) for i in range(3)]
+        for r1, r2 in zip(records1[label], records2[label], strict=True):
+            np.testing.assert_array_equal(r1.force, r2.force)
+    assert not table1[table1["label"] == "a"]["peak_force"].equals(table1[table1["label"] == "b"]["peak_force"])
+
+
 def test_eval_cli_exits_cleanly_and_prints_verdicts(eval_run):
     result, out = eval_run
     assert result.returncode == 0, result.stderr
-    assert "- success (fraction, higher is better):" in result.stdout
-    assert f"report: {out}/report.md" in result.stdout
+    labels = [c["label"] for c in json.loads((out / "results.json").read_text())["configurations"]]
+    for label in labels:  # one line per finished configuration, with its headline numbers; one table row each
+        assert re.search(rf"^done {re.escape(label)}: success [\d.]+, mean peak force [\d.]+ N", result.stdout, re.M)
+        assert re.search(rf"^{re.escape(label)} +6 +[\d.]+ \[", result.stdout, re.M)
+    assert re.search(r"^configuration +n +success +peak force, N +return$", result.stdout, re.M)
+    assert f"report: {out}/report.html" in result.stdout
 
 
 def test_eval_cli_writes_metrics_for_every_configuration_and_episode(eval_run, tiny_agent):
@@ -121,11 +140,14 @@ def test_eval_cli_reports_say_who_wins_with_sample_sizes(eval_run):
     assert len(verdict_lines) >= 5
     assert all("wins significantly" in line or "not significant" in line or "no winner" in line
                for line in verdict_lines)  # fmt: skip
-    assert "(n=6)" in report and "Probability of improvement" in report
-    assert "In short: learned gains have the best mean on" in report
+    assert "| n (episodes) |" in report and "Probability of improvement" in report
+    assert "Over all ranked metrics: learned gains have the best mean on" in report
     page = (out / "report.html").read_text()
     assert page.startswith("<!DOCTYPE html>") and "<table" in page and 'src="bars.png"' in page
-    for name in ("bars.png", "profiles.png", "stiffness_vs_contact.png"):
+    # the verdict, then the headline figure, before any table; headers stick; no absolute path anywhere
+    assert page.index('class="verdict"') < page.index('src="headline.png"') < page.index("<table")
+    assert "thead th{position:sticky" in page and str(out) not in page and 'src="/' not in page
+    for name in ("headline.png", "bars.png", "bars_detail.png", "profiles.png", "stiffness_vs_contact.png"):
         assert (out / name).read_bytes()[:8] == PNG
 
 
