@@ -254,7 +254,8 @@ def _agents_problem(args: argparse.Namespace) -> str:
 
 EVAL_DESCRIPTION = """\
 Evaluate configurations on one task over the same episodes and write a run directory (metrics.csv,
-summary.csv, results.json, bars.png, profiles.png, stiffness_vs_contact.png, report.md, report.html).
+summary.csv, results.json, headline.png, bars.png, bars_detail.png, profiles.png, stiffness_vs_contact.png,
+report.md, report.html).
 
 Configurations:
   each --agents entry (a shipped name or a run/agent folder), with its own gains as trained;
@@ -277,9 +278,10 @@ Passivity guard (--guard): every configuration again with passivity='tank' (the 
 '<label> +tank'; arm envs only) on the same episodes, and a "Passivity guard" section: success, peak force
 and energy guard on against off, with 95 % CIs and the tank's energy.
 
-Statistics: mean with a 95 % bootstrap CI per metric (n beside it), rliable IQM and probability of
-improvement of the first learned-gain agent; a metric is won significantly when the winner's CI overlaps
-no other. Episode i of seed s is reset with seed 1000*s + i.
+Statistics: mean with a 95 % bootstrap CI per metric (n beside it), IQM and probability of improvement of
+the first learned-gain agent (rliable's estimators, vectorised); a metric is won significantly when the
+winner's CI overlaps no other. Episode i of seed s is reset with seed 1000*s + i. Rollouts run in --workers
+processes with a progress bar per configuration; an --out that already holds a run needs --overwrite.
 
 Example:
   impedance-gym eval --env impedance_gym/UnitMass-v0 --agents runs/unitmass_sac/variable_kd_seed0 \\

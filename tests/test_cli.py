@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import re
 import subprocess
 import sys
@@ -15,10 +16,90 @@ run_cli = functools.partial(run_cli, timeout=120.0)
 
 
 def test_help_lists_every_subcommand():
-    result = run_cli("--help", timeout=30)
-    assert result.returncode == 0, result.stderr
-    for command in ("demo", "bench", "train", "eval"):
-        assert command in result.stdout
+    from impedance_gym.cli import build_parser
+
+    help_text = build_parser().format_help()
+    # the subcommand rows ("    eval    compare learned gains ..."), not words such as "evaluate" in the prose
+    listed = re.findall(r"^ {4}(\w+) {2,}\S", help_text, flags=re.MULTILINE)
+    assert listed == ["demo", "bench", "train", "eval"]
+
+
+def test_demo_default_episodes_match_the_module():
+    from impedance_gym.cli import DEMO_EPISODES
+    from impedance_gym.eval.demo import DEMO_EPISODES as MODULE_DEFAULT
+
+    assert DEMO_EPISODES == MODULE_DEFAULT
+
+
+BAD_INPUT = [
+    (["demo", "--episodes", "0"], "impedance-gym demo: --episodes must be at least 1, got 0"),
+    (["demo", "--workers", "0"], "impedance-gym demo: --workers must be at least 1, got 0"),
+    (["demo", "--env", "impedance_gym/Nope-v0"], "impedance-gym demo: unknown env 'impedance_gym/Nope-v0'"),
+    (["demo", "--env", "impedance_gym/Reach-v0"], "impedance-gym demo: no shipped agent was trained on "
+     "'impedance_gym/Reach-v0'"),
+    (["demo", "--level", "stiff"], "impedance-gym demo: fixed gain level must be one of"),
+    (["eval", "--env", "impedance_gym/UnitMass-v0", "--baseline", "--episodes", "0"],
+     "impedance-gym eval: --episodes must be at least 1, got 0"),
+    (["eval", "--env", "impedance_gym/UnitMass-v0", "--agents", "no_such_agent"],
+     "impedance-gym eval: no shipped agent named 'no_such_agent'"),
+    (["eval", "--env", "impedance_gym/UnitMass-v0", "--agents", "door_sac_fixed_seed0"],
+     "impedance-gym eval: agent 'door_sac_fixed_seed0' was trained on 'impedance_gym/Door-v0', not "
+     "'impedance_gym/UnitMass-v0'"),
+    (["eval", "--env", "Nope-v9", "--baseline"], "impedance-gym eval: unknown env 'Nope-v9'"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("argv", "message"), BAD_INPUT)
+def test_bad_input_gives_one_line_and_exit_2_before_any_rollout(argv, message, tmp_path, capsys, monkeypatch):
+    from impedance_gym import cli
+    from impedance_gym.eval import run
+
+    def no_rollouts(*args, **kwargs):
+        raise AssertionError("a rollout started")
+
+    monkeypatch.setattr(run, "run_records", no_rollouts)
+    assert cli.main([*argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count("\n") == 1, err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_output_is_never_overwritten_silently(tmp_path, capsys, monkeypatch):
+    from impedance_gym import cli
+    from impedance_gym.eval import run
+    from impedance_gym.eval.report import check_output
+
+    monkeypatch.setattr(run, "run_records", lambda *a, **k: (_ for _ in ()).throw(AssertionError("a rollout ran")))
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "results.json").write_text("{}")
+    argv = ["eval", "--env", "impedance_gym/UnitMass-v0", "--baseline", "--out", str(out)]
+    assert cli.main(argv) == 2
+    assert capsys.readouterr().err == (
+        f"impedance-gym eval: output directory {str(out)!r} already holds a run (results.json); pass --overwrite "
+        "or choose another --out\n"
+    )
+    assert (out / "results.json").read_text() == "{}"
+    assert check_output(out, overwrite=True) == out  # --overwrite lets it through
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert cli.main(["demo", "--out", str(blocker / "sub")]) == 2
+    assert "is not writable: Not a directory" in capsys.readouterr().err
+    assert cli.main(["demo", "--out", str(blocker)]) == 2
+    assert f"output {str(blocker)!r} exists and is not a directory" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_import_silences_only_robosuites_start_up_warnings():
+    code = "import impedance_gym, robosuite, logging; logging.getLogger('robosuite_logs').warning('kept: ours')"
+    quiet = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False)
+    assert quiet.returncode == 0, quiet.stderr
+    assert "private macro file" not in quiet.stderr and "mink" not in quiet.stderr
+    assert "kept: ours" in quiet.stderr  # the filter drops the start-up messages, not robosuite's logger
+    env = {**os.environ, "IMPEDANCE_GYM_ROBOSUITE_WARNINGS": "1"}
+    loud = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False,
+                          env=env)  # fmt: skip
+    assert "No private macro file found" in loud.stderr
 
 
 def test_help_does_not_import_robosuite():
@@ -28,6 +109,7 @@ def test_help_does_not_import_robosuite():
     assert result.stdout.strip() == "False"
 
 
+@pytest.mark.slow
 def test_bench_envs_prints_our_rows_and_raw_physics():
     result = run_cli("bench", "--envs", "--ids", "impedance_gym/Reach-v0", "--steps", "3", "--rounds", "1", timeout=120)
     assert result.returncode == 0, result.stderr
@@ -40,6 +122,7 @@ def test_bench_envs_prints_our_rows_and_raw_physics():
     assert all(float(rate) > 0 for rate in rows.values())
 
 
+@pytest.mark.slow
 def test_bench_controller_prints_every_row():
     result = run_cli("bench", "--controller", "--repeats", "10", "--batches", "3", timeout=60)
     assert result.returncode == 0, result.stderr
@@ -57,29 +140,35 @@ def test_bench_controller_prints_every_row():
         assert ratio == pytest.approx(law_us / step_us, rel=0.02, abs=0.01)
 
 
+@pytest.mark.slow
 def test_demo_evaluates_the_shipped_agents_and_writes_the_report(tmp_path):
     out = tmp_path / "demo"
-    result = run_cli("demo", "--env", "impedance_gym/UnitMass-v0", "--episodes", "3", "--out", str(out), timeout=300)
+    argv = ("demo", "--env", "impedance_gym/UnitMass-v0", "--episodes", "3", "--seeds", "0", "1", "--out", str(out))
+    result = run_cli(*argv, timeout=300)
     assert result.returncode == 0, result.stderr
     report = (out / "report.md").read_text()
     results = json.loads((out / "results.json").read_text())
     labels = [config["label"] for config in results["configurations"]]
-    # both shipped UnitMass agents, the gain-learning one at three held stiffnesses, the baseline at three
-    assert sum("unitmass_sac_variable_kd_seed0 (variable_kd)" in label for label in labels) == 4
-    assert sum("unitmass_sac_fixed_seed0 (fixed)" in label for label in labels) == 1
-    assert sum(label.startswith("scripted") for label in labels) == 3
+    # one per family: the learned agent and the fixed-gain agent shipped for UnitMass, the baseline at medium
+    assert labels == ["unitmass_sac_variable_kd_seed0 (variable_kd)", "unitmass_sac_fixed_seed0 (fixed)",
+                      "scripted K=300 (medium)"]  # fmt: skip
+    assert [c["family"] for c in results["configurations"]] == ["learned", "fixed-gain agent", "scripted"]
     for label in labels:
         assert label in report
-    assert "n = 3" in report or "| 3 |" in report
-    assert (out / "report.html").is_file() and (out / "bars.png").is_file()
+        assert f"done {label}: success" in result.stdout
+    assert "n = 6 episodes per configuration" in report
+    assert re.search(r"^demo: [\d.]+ s wall: rollouts [\d.]+ s, statistics [\d.]+ s", result.stdout, re.M)
+    assert "No private macro file" not in result.stderr
+    stages = results["settings"]["stage_seconds"]
+    assert set(stages) == {"configurations", "rollouts", "statistics", "plots", "report"}
+    assert all(v >= 0 for v in stages.values()) and results["settings"]["workers"] == 2
+    assert (out / "report.html").is_file() and (out / "headline.png").read_bytes()[:4] == b"\x89PNG"
+    again = run_cli(*argv, timeout=120)  # the same --out again: refused, nothing rewritten
+    assert again.returncode == 2 and "already holds a run" in again.stderr
+    assert json.loads((out / "results.json").read_text()) == results
 
 
-def test_demo_without_shipped_agents_for_the_env_fails_clearly(tmp_path):
-    result = run_cli("demo", "--env", "impedance_gym/Reach-v0", "--out", str(tmp_path / "demo"), timeout=120)
-    assert result.returncode == 2
-    assert "no shipped agent was trained on 'impedance_gym/Reach-v0'" in result.stderr
-
-
+@pytest.mark.slow
 def test_step_response_demo_writes_plot_and_sane_summary(tmp_path):
     out = tmp_path / "demo"
     result = run_cli("demo", "--step-response", "--out", str(out), timeout=120)

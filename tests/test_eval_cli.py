@@ -91,6 +91,7 @@ def test_two_processes_give_the_records_of_one():
     assert not table1[table1["label"] == "a"]["peak_force"].equals(table1[table1["label"] == "b"]["peak_force"])
 
 
+@pytest.mark.slow
 def test_eval_cli_exits_cleanly_and_prints_verdicts(eval_run):
     result, out = eval_run
     assert result.returncode == 0, result.stderr
@@ -102,6 +103,7 @@ def test_eval_cli_exits_cleanly_and_prints_verdicts(eval_run):
     assert f"report: {out}/report.html" in result.stdout
 
 
+@pytest.mark.slow
 def test_eval_cli_writes_metrics_for_every_configuration_and_episode(eval_run, tiny_agent):
     _, out = eval_run
     table = pd.read_csv(out / "metrics.csv")
@@ -130,6 +132,7 @@ def test_eval_cli_writes_metrics_for_every_configuration_and_episode(eval_run, t
     assert {row["reference"] for row in results["probability_of_improvement"]} == {label}
 
 
+@pytest.mark.slow
 def test_eval_cli_reports_say_who_wins_with_sample_sizes(eval_run):
     _, out = eval_run
     report = (out / "report.md").read_text()
@@ -189,6 +192,7 @@ def test_gains_category_of_each_configuration():
     assert Configuration("a", "baseline", UNIT_MASS).gains == "fixed"
 
 
+@pytest.mark.slow
 def test_a_cartesian_level_scales_every_axis_and_an_agents_is_clipped_to_the_bounds():
     import gymnasium as gym
 

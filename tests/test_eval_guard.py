@@ -107,6 +107,7 @@ def test_comparison_finds_a_significant_change_and_says_when_there_is_none():
     assert "## Passivity guard" in markdown and "| b | peak_force (N) |" in markdown
 
 
+@pytest.mark.slow
 def test_smoke_guard_run_on_reach_with_the_scripted_baseline(tmp_path):
     out = tmp_path / "guard"
     results = run_eval(REACH, [], True, [], episodes=2, seeds=[0], out=out, reps=200, guard=True)

@@ -191,3 +191,86 @@ def test_verdicts_say_significant_tie_and_fixed():
     )
     assert verdict.best == "fixed" and not verdict.significant and verdict.ties == ("learned",)
     assert "not significant" in verdict.sentence and "Fixed gains are best here." in verdict.sentence
+
+
+# Against rliable on fixed data ------------------------------------------------------------------------------------
+
+
+def _rliable_estimates(x, y, reps, seeds):
+    """rliable's IQM CI of x and probability-of-improvement CI of x over y, for each bootstrap seed: (k, 2, 2)."""
+    import warnings
+
+    from rliable import library as rly
+    from rliable import metrics as rmetrics
+
+    out = []
+    for seed in seeds:
+        with warnings.catch_warnings():  # arch: "random_state is deprecated" (rliable passes a RandomState)
+            warnings.simplefilter("ignore", FutureWarning)
+            iqm_point, iqm = rly.get_interval_estimates(
+                {"x": x[:, None]}, lambda s: np.array([rmetrics.aggregate_iqm(s)]), reps=reps,
+                random_state=np.random.RandomState(seed),
+            )  # fmt: skip
+            poi_point, poi = rly.get_interval_estimates(
+                {"xy": (x[:, None], y[:, None])}, rmetrics.probability_of_improvement, reps=reps,
+                random_state=np.random.RandomState(seed),
+            )  # fmt: skip
+        iqm_row = [iqm_point["x"][0], *np.ravel(iqm["x"])]
+        poi_row = [np.ravel(poi_point["xy"])[0], *np.ravel(poi["xy"])]
+        out.append([[float(v) for v in iqm_row], [float(v) for v in poi_row]])
+    return np.array(out)
+
+
+@pytest.mark.slow
+def test_iqm_and_probability_of_improvement_agree_with_rliable_within_its_bootstrap_noise():
+    rng = np.random.default_rng(7)
+    x = np.round(rng.normal(1.0, 1.0, 30), 1)  # rounded: ties, as in success rates and step counts
+    y = np.round(rng.normal(0.5, 1.5, 25), 1)
+    reps = 500
+    theirs = _rliable_estimates(x, y, reps, seeds=range(4))  # (4 seeds, [iqm, poi], [point, low, high])
+    ours = np.array([st.iqm_ci(x, reps, seed=0), st.probability_of_improvement(x, y, reps=reps, seed=0)])
+    np.testing.assert_allclose(ours[:, 0], theirs[0, :, 0], rtol=1e-12)  # point estimates: exactly the same
+    spread = theirs[:, :, 1:].std(axis=0, ddof=1)  # rliable's own seed-to-seed noise of each CI end
+    mean = theirs[:, :, 1:].mean(axis=0)
+    assert np.all(spread > 0)
+    assert np.all(np.abs(ours[:, 1:] - mean) <= 4 * spread + 1e-3), (ours, mean, spread)
+    # and the test can fail: a CI end shifted by a tenth of the data's spread is far outside that noise
+    assert np.any(np.abs(ours[:, 1:] + 0.1 * x.std() - mean) > 4 * spread + 1e-3)
+
+
+def test_improvement_probability_is_the_mann_whitney_u_over_m_n():
+    from scipy.stats import mannwhitneyu
+
+    rng = np.random.default_rng(3)
+    x, y = rng.integers(0, 4, size=(5, 12)), rng.integers(0, 4, size=(5, 9))  # many ties
+    expected = [mannwhitneyu(a, b, alternative="greater").statistic / (12 * 9) for a, b in zip(x, y, strict=True)]
+    np.testing.assert_allclose(st.improvement_probability(x, y), expected, rtol=1e-12)
+
+
+# The metric registry ----------------------------------------------------------------------------------------------
+
+
+def test_a_registered_metric_reaches_episodes_tables_and_verdicts():
+    from impedance_gym.eval.report import _summary_tables
+
+    metric = m.Metric("final_force", "N", "lower", "Contact force", lambda record: float(record.force[-1]))
+    m.register(metric)
+    try:
+        assert m.episode_metrics(make_record())["final_force"] == 40.0
+        table = _table({"a": [1.0, 1.0], "b": [0.0, 1.0]})
+        table["final_force"] = [1.0, 1.0, 5.0, 6.0]
+        summary = st.summarize(table, reps=100)
+        assert "final_force (N)" in _summary_tables(summary, ["a", "b"])["Contact force"].columns
+        verdict = next(v for v in st.verdicts(summary, {"a": "learned", "b": "fixed"}) if v.metric == "final_force")
+        assert verdict.best == "a"  # lower is better
+        with pytest.raises(ValueError, match="metric 'final_force' is already registered"):
+            m.register(metric)
+    finally:
+        del m.METRICS["final_force"]
+    with pytest.raises(ValueError, match="better must be 'higher', 'lower' or ''"):
+        m.Metric("x", "N", "smaller", "Task", m.peak_force)
+
+
+def test_success_is_the_final_steps_is_success():
+    assert m.success(make_record(success=[False, True, True, False])) == 0.0  # held earlier, lost at the end
+    assert m.success(make_record(success=[False, False, False, True])) == 1.0

@@ -179,6 +179,7 @@ def sweep_run(tmp_path_factory):
     return result, out
 
 
+@pytest.mark.slow
 def test_eval_sweep_writes_rows_plot_and_report_section(sweep_run):
     result, out = sweep_run
     assert result.returncode == 0, result.stderr
@@ -229,6 +230,7 @@ def test_episode_order_and_video_names():
     assert video_name("scripted K=500 (medium)", 0, 1) == "scripted_K=500_medium_seed0_ep1.mp4"
 
 
+@pytest.mark.slow
 def test_videos_hold_one_frame_per_step_plus_the_reset(tmp_path):
     imageio = pytest.importorskip("imageio.v3")
     pytest.importorskip("imageio_ffmpeg")
