@@ -118,7 +118,7 @@ def _demo(args: argparse.Namespace) -> int:
 
     try:
         check_output(args.out, args.overwrite)
-        demo_configurations(args.env, args.level)  # fails before any rollout
+        configs = demo_configurations(args.env, args.level)  # fails before any rollout
     except (NoShippedAgentError, OutputError, ValueError) as error:
         return _fail("demo", str(error))
     import torch
@@ -129,7 +129,7 @@ def _demo(args: argparse.Namespace) -> int:
           f"{args.workers} processes {QUIET_HINT}", flush=True)  # fmt: skip
     results = run_demo(
         env_id=args.env, episodes=args.episodes, seeds=tuple(args.seeds), out=args.out, level=args.level,
-        workers=args.workers, progress=None, overwrite=args.overwrite,
+        workers=args.workers, progress=None, overwrite=args.overwrite, configs=configs,
         on_done=lambda label, records: tqdm.write(_finished_line(label, records, started)),
     )  # fmt: skip
     _print_summary("demo", results, args.out, started)

@@ -115,8 +115,11 @@ def run_demo(
     progress: bool | None = None,
     on_done: Callable[[str, list[EpisodeRecord]], None] | None = None,
     overwrite: bool = False,
+    configs: tuple[list[Configuration], dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Evaluate the demo's configurations of ``env_id`` and write the report into ``out``.
+
+    ``configs``: the result of :func:`demo_configurations` when the caller has it already.
 
     Returns:
         The content of ``out/results.json``.
@@ -130,7 +133,7 @@ def run_demo(
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     check_output(out, overwrite)
-    configs, notes = demo_configurations(env_id, level)
+    configs, notes = configs if configs is not None else demo_configurations(env_id, level)
     return run_eval(
         env_id=env_id, agents=[], baseline=False, levels=[], episodes=episodes, seeds=list(seeds), out=Path(out),
         reps=reps, workers=workers, progress=progress, on_done=on_done, overwrite=overwrite, configs=configs,

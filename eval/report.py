@@ -12,7 +12,8 @@ content (:func:`report_blocks`, here) and render (:mod:`impedance_gym.eval.rende
 * ``results.json``: the run's settings (with the time each stage took), configurations, summary,
   probability of improvement, verdicts and first-episode profiles;
 * ``headline.png`` (the trade-off: success against peak contact force, and the learned gain schedule beside
-  the best fixed gain), ``bars.png`` (each family's best), ``bars_detail.png`` (every configuration),
+  the best fixed gain), ``bars.png`` (each family's best), ``bars_detail.png`` (every configuration; only
+  when a family has several),
   ``profiles.png``, ``stiffness_vs_contact.png``;
 * ``report.md`` and ``report.html``: a short verdict, the headline figure, then tables and who wins each metric;
 * with ``--guard``: each configuration also with ``passivity="tank"`` ("<label> +tank") and a "Passivity
@@ -206,7 +207,9 @@ def run_eval(
     summary.to_csv(out / "summary.csv", index=False)
     plots.headline(summary, records, family_of, out / "headline.png", env_name=env_id)
     plots.bars(summary, family_of, out / "bars.png")
-    plots.bars_detail(summary, family_of, out / "bars_detail.png")
+    detail = len(set(family_of.values())) < len(family_of)  # else bars.png already shows every configuration
+    if detail:
+        plots.bars_detail(summary, family_of, out / "bars_detail.png")
     plots.episode_profiles(summary, records, family_of, out / "profiles.png")
     plots.stiffness_vs_contact(records, family_of, out / "stiffness_vs_contact.png")
     timers["plots"] = time.perf_counter() - tick
@@ -240,7 +243,8 @@ def run_eval(
         extra_blocks = passivity_guard.guard_section(table, records, configs, reps, results) + extra_blocks
     tick = time.perf_counter()
     markdown, page = render(
-        report_blocks(settings, configs, summary, improvement, reference, found, results["headline"]) + extra_blocks,
+        report_blocks(settings, configs, summary, improvement, reference, found, results["headline"], detail)
+        + extra_blocks,
         title=f"impedance-gym: {env_id}",
     )
     (out / "report.md").write_text(markdown)
@@ -376,6 +380,7 @@ def report_blocks(
     reference: str,
     found: list[Verdict],
     headline: list[str] | None = None,
+    detail: bool = True,
 ) -> list[tuple[str, Any]]:
     """The report's content, in order (blocks of :func:`impedance_gym.eval.render.render`)."""
     labels = [c.label for c in configs]
@@ -463,7 +468,10 @@ def report_blocks(
     blocks += [
         ("h2", "More plots"),
         ("figure", ("bars.png", "The best configuration of each family (by success, then peak force).")),
-        ("figure", ("bars_detail.png", "Every configuration, grouped by family.")),
+    ]
+    if detail:
+        blocks.append(("figure", ("bars_detail.png", "Every configuration, grouped by family.")))
+    blocks += [
         ("figure", ("profiles.png", "Stiffness and contact force over the first episode, one line per family.")),
         ("figure", ("stiffness_vs_contact.png", "K* against contact force at every step (learned gains).")),
         (

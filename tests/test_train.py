@@ -42,9 +42,6 @@ TINY_PPO = {"n_steps": 128, "batch_size": 64, "n_epochs": 1}
 QUIET = {"eval_freq": 0, "checkpoint_freq": 0}
 
 
-
-
-
 def shipped_files() -> list[tuple[str, str]]:
     """(env id, algo) of every hyperparameter YAML shipped."""
     return [
@@ -569,9 +566,6 @@ MARGIN_OVER_RANDOM = 50.0  # return; random actions score about -28
 SUCCESS_GAIN = 0.1  # success rate; the baseline succeeds in about 45 % of the episodes, the learned policy in 56-100 %
 
 
-
-
-
 @pytest.mark.slow
 def test_ppo_on_unit_mass_beats_random_and_the_scripted_fixed_gain_baseline(tmp_path):
     """PPO with variable K and zeta, 50k steps from the shipped YAML, against the baseline on 50 unseen episodes.
@@ -604,3 +598,28 @@ def test_ppo_on_unit_mass_beats_random_and_the_scripted_fixed_gain_baseline(tmp_
     assert learned.returns.mean() >= baseline.returns.mean() + MARGIN_OVER_BASELINE, report
     assert learned.returns.mean() >= random.returns.mean() + MARGIN_OVER_RANDOM, report
     assert learned.successes.mean() >= baseline.successes.mean() + SUCCESS_GAIN, report
+
+
+@pytest.mark.slow
+def test_training_evaluation_uses_the_rollout_loop_and_meets_the_same_episodes(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from impedance_gym.policies import rollout
+    from impedance_gym.train.callbacks import EvaluationCallback
+
+    env_id = "impedance_gym/UnitMass-v0"
+    model = PPO("MlpPolicy", DummyVecEnv([lambda: gym.make(env_id)]), n_steps=64, seed=0, device="cpu")
+    model.set_logger(configure(None, []))
+    callback = EvaluationCallback(
+        DummyVecEnv([lambda: gym.make(env_id)]), 64, 3, tmp_path / "evaluations.npz", tmp_path / "best", seed=7,
+        verbose=0,
+    )  # fmt: skip
+    callback.init_callback(model)
+    first, second = callback.evaluate(), callback.evaluate()
+    expected = rollout(model, gym.make(env_id), [7], 3)  # episodes 7000, 7001, 7002 of the loop's rule
+    assert first == second == pytest.approx(np.mean([r.episode_return for r in expected]), rel=1e-9)
+    assert callback.successes == [[r.is_success for r in expected]] * 2
+    with pytest.raises(ValueError, match="eval_env must be a DummyVecEnv of one env"):
+        EvaluationCallback(DummyVecEnv([lambda: gym.make(env_id)] * 2), 64, 1, tmp_path / "e.npz", tmp_path / "b")

@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 
 from ..policies.artifacts import SNAPSHOT_FILE, read_snapshot
+from ..policies.rollout import EpisodeStats, rollout
 
 
 def _replace_into(tmp: Path, path: Path) -> None:
@@ -117,13 +117,22 @@ class EvaluationCallback(BaseCallback):
     On resume it continues the history saved up to ``start`` and the best
     return so far.
 
+    Episodes run through the package's one rollout loop
+    (:func:`impedance_gym.policies.rollout`) on the VecEnv's single env, the
+    observations normalised by its frozen VecNormalize as in training. Every
+    evaluation meets the same episodes: episode i is reset with seed
+    ``1000 * seed + i``, so snapshots are compared on equal terms; success is
+    ``info["is_success"]`` at an episode's final step.
+
     Args:
-        eval_env: a VecEnv, wrapped like the training env (VecNormalize statistics are synced before each evaluation).
+        eval_env: a one-env DummyVecEnv, wrapped like the training env (VecNormalize statistics are synced
+            before each evaluation).
         every: steps between evaluations (> 0).
         n_episodes: episodes per evaluation.
         npz_path: the evaluations file.
         best_dir: where the best model goes.
         start: ``num_timesteps`` the run starts from.
+        seed: the evaluation seed of the rollout loop's seeding rule.
     """
 
     def __init__(
@@ -136,9 +145,13 @@ class EvaluationCallback(BaseCallback):
         start: int = 0,
         deterministic: bool = True,
         verbose: int = 1,
+        seed: int = 0,
     ) -> None:
         super().__init__(verbose)
+        if getattr(eval_env, "num_envs", 1) != 1 or not hasattr(eval_env.unwrapped, "envs"):
+            raise ValueError("eval_env must be a DummyVecEnv of one env (optionally under VecNormalize)")
         self.eval_env = eval_env
+        self.seed = seed
         self.every = every
         self.n_episodes = n_episodes
         self.npz_path = Path(npz_path)
@@ -175,20 +188,12 @@ class EvaluationCallback(BaseCallback):
         """Run one evaluation now; return its mean episode return."""
         if isinstance(self.eval_env, VecNormalize):
             sync_envs_normalization(self.training_env, self.eval_env)
-        successes: list[bool] = []
-
-        def collect(locals_: dict[str, Any], _globals: dict[str, Any]) -> None:
-            if locals_["done"] and "is_success" in locals_["info"]:
-                successes.append(bool(locals_["info"]["is_success"]))
-
-        returns, lengths = evaluate_policy(
-            self.model,
-            self.eval_env,
-            n_eval_episodes=self.n_episodes,
-            deterministic=self.deterministic,
-            return_episode_rewards=True,
-            callback=collect,
-        )
+        env = self.eval_env.unwrapped.envs[0]
+        normalizer = self.eval_env if isinstance(self.eval_env, VecNormalize) and self.eval_env.norm_obs else None
+        stats = EpisodeStats.of(rollout(_NormalizedPolicy(self.model, normalizer), env, [self.seed],
+                                        self.n_episodes, self.deterministic))  # fmt: skip
+        returns, lengths = stats.returns.tolist(), stats.lengths.tolist()
+        successes = [bool(s) for s in stats.successes]
         self.timesteps.append(self.num_timesteps)
         self.results.append([float(r) for r in returns])
         self.lengths.append([int(n) for n in lengths])
@@ -221,3 +226,15 @@ class EvaluationCallback(BaseCallback):
                 flush=True,
             )
         return mean
+
+
+class _NormalizedPolicy:
+    """``model.predict`` on observations normalised by a frozen VecNormalize (None: as they come)."""
+
+    def __init__(self, model: BaseAlgorithm, normalizer: VecNormalize | None) -> None:
+        self.model, self.normalizer = model, normalizer
+
+    def predict(self, obs: Any, deterministic: bool = True) -> tuple[Any, Any]:
+        if self.normalizer is not None:
+            obs = self.normalizer.normalize_obs(obs)
+        return self.model.predict(obs, deterministic=deterministic)

@@ -47,6 +47,10 @@ from .exceptions import (
 )
 from .provenance import provenance
 
+EVAL_SEED_OFFSET = 1000
+"""The evaluation callback's seed is the run's seed plus this: its episodes (reset seeds 1000 * (1000 + seed) + i,
+the rollout loop's rule) never meet the training envs' (seeded from the run's seed upwards)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class RunLayout:
@@ -230,6 +234,7 @@ def train(
                     layout.best,
                     start,
                     verbose=verbose,
+                    seed=EVAL_SEED_OFFSET + config.seed,
                 )
             )
         remaining = config.steps - start
