@@ -1,6 +1,7 @@
 # impedance_gym: set-up, tests and the demonstration.
 #
-#   make demo    build .venv if needed, then evaluate the shipped PegInHole agents against fixed gains (runs/demo/)
+#   make demo    build .venv if needed, then evaluate the shipped PegInHole agents against fixed gains (replaces runs/demo/)
+#   make report-screenshot   headless-Chromium screenshot of runs/demo/report.html -> runs/demo/report.png
 #   make test    build .venv if needed, then ruff and the test suite
 #
 # Variables: PYTHON (interpreter that creates .venv, default python3), VENV, EXTRAS, MUJOCO_GL.
@@ -26,11 +27,12 @@ endif
 STAMP := $(VENV)/.impedance_gym-installed
 RAY_STAMP := $(VENV)/.impedance_gym-installed-ray
 
-.PHONY: help venv venv-ray system-deps test lint demo bench clean distclean
+.PHONY: help venv venv-ray system-deps test lint demo report-screenshot bench clean distclean
 
 help:
 	@echo "MUJOCO_GL=$${MUJOCO_GL:-<unset: libOSMesa missing, see make system-deps>}"
-	@echo "make demo         shipped PegInHole agents against fixed gains -> runs/demo/report.md (creates .venv first)"
+	@echo "make demo         shipped PegInHole agents against fixed gains -> runs/demo/report.html (replaces runs/demo)"
+	@echo "make report-screenshot  runs/demo/report.html in headless Chromium -> runs/demo/report.png"
 	@echo "make test         ruff check + pytest -n $(PYTEST_WORKERS) (creates .venv first)"
 	@echo "make bench        cost of one evaluation of the law vs one mj_step"
 	@echo "make lint         ruff check and ruff format --check"
@@ -77,8 +79,22 @@ lint: venv
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+# make demo is asked for by name, so it replaces runs/demo (say so; the CLI itself refuses without --overwrite).
 demo: venv system-deps
-	$(BIN)/impedance-gym demo --out runs/demo
+	@if [ -e runs/demo/results.json ]; then echo "make demo: replacing the run in runs/demo"; fi
+	$(BIN)/impedance-gym demo --out runs/demo --overwrite
+
+# Renders the report as a browser does (Debian: apt-get install chromium). REPORT and SHOT pick other files.
+REPORT ?= runs/demo/report.html
+SHOT ?= $(basename $(REPORT)).png
+CHROMIUM ?= $(shell command -v chromium || command -v chromium-browser || command -v google-chrome)
+report-screenshot:
+	@test -f $(REPORT) || { echo "report-screenshot: no $(REPORT); run make demo first" >&2; exit 2; }
+	@test -n "$(CHROMIUM)" || { echo "report-screenshot: no chromium (apt-get install chromium)" >&2; exit 2; }
+	@profile=$$(mktemp -d) && "$(CHROMIUM)" --headless --no-sandbox --disable-gpu --disable-background-networking \
+		--disable-component-update --disable-sync --no-first-run --user-data-dir=$$profile \
+		--screenshot=$(abspath $(SHOT)) --window-size=1280,2000 file://$(abspath $(REPORT)) 2>/dev/null; \
+		status=$$?; rm -rf $$profile; test $$status = 0 && echo "report-screenshot: $(SHOT)"
 
 bench: venv
 	$(BIN)/impedance-gym bench --controller

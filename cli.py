@@ -94,6 +94,13 @@ def _print_summary(command: str, results: dict, out: str, started: float) -> Non
         f"{command}: {wall:.1f} s wall: rollouts {rollouts:.1f} s, statistics {statistics:.1f} s, plots and report "
         f"{report:.1f} s, start-up and the rest {rest:.1f} s ({100 * (wall - rollouts) / wall:.0f} % not rollouts)"
     )
+    import resource
+
+    own, workers = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    print(
+        f"{command}: CPU time {own.ru_utime + own.ru_stime:.1f} s in this process, "
+        f"{workers.ru_utime + workers.ru_stime:.1f} s in the rollout processes"
+    )
     print(f"report: {out}/report.html (full text: {out}/report.md)")
 
 
@@ -121,10 +128,8 @@ def _demo(args: argparse.Namespace) -> int:
         configs = demo_configurations(args.env, args.level)  # fails before any rollout
     except (NoShippedAgentError, OutputError, ValueError) as error:
         return _fail("demo", str(error))
-    import torch
     from tqdm.auto import tqdm
 
-    torch.set_num_threads(1)  # one policy evaluation at a time: torch's thread pool only contends with the envs
     print(f"impedance-gym demo: {args.env}, {args.episodes} episodes x seeds {args.seeds} per configuration, "
           f"{args.workers} processes {QUIET_HINT}", flush=True)  # fmt: skip
     results = run_demo(
@@ -207,11 +212,7 @@ def _eval(args: argparse.Namespace) -> int:
         return _fail("eval", str(error))
     from tqdm.auto import tqdm
 
-    if args.agents:  # one policy evaluation at a time: torch's thread pool only contends with the envs
-        import torch
-
-        torch.set_num_threads(1)
-    results = run_eval(
+    results = run_eval(  # the rollout workers (or this process, with --workers 1) set torch to one thread
         env_id=args.env,
         agents=args.agents,
         baseline=args.baseline,
@@ -307,7 +308,7 @@ def _add_robustness_arguments(evaluation: argparse.ArgumentParser) -> None:
     )
 
 
-DEMO_EPISODES = 40
+DEMO_EPISODES = 60
 """Default of ``demo --episodes`` (the same as impedance_gym.eval.demo.DEMO_EPISODES; a test checks it)."""
 
 

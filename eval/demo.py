@@ -33,8 +33,10 @@ from ..policies.rollout import EpisodeRecord
 from .compare import Configuration, display_path, stiffness_levels
 
 DEMO_ENV = "impedance_gym/PegInHole-v0"
-DEMO_EPISODES = 40
-"""Episodes per seed and configuration (see the module docstring and docs/results.md for the timing)."""
+DEMO_EPISODES = 60
+"""Episodes per seed and configuration: 180 episodes of 100 steps, about 45 s of rollouts in 2 processes at
+PegInHole's ~200 steps per CPU-second with the policies, so that start-up, statistics and report stay under
+a fifth of the wall time, and the whole demo under 90 s."""
 DEMO_SEEDS = (0,)
 DEMO_LEVEL = "medium"
 

@@ -99,14 +99,14 @@ def headline(
     records: Mapping[str, Sequence[EpisodeRecord]],
     family_of: Mapping[str, str],
     path: Path,
-    env_name: str = "",
 ) -> Path:
     """The headline figure (see the module docstring); returns ``path``."""
     plt = _pyplot()
     fig = plt.figure(figsize=(12.5, 4.8))
     grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.15), hspace=0.12, wspace=0.28)
     ax = fig.add_subplot(grid[:, 0])
-    seen, points = set(), []
+    per_label = len(family_of) <= 8  # few configurations: each in the legend; many: one entry per family
+    seen = set()
     for label, family in family_of.items():
         success, force = _row(summary, label, "success"), _row(summary, label, "peak_force")
         if success is None or force is None or not (np.isfinite(success["mean"]) and np.isfinite(force["mean"])):
@@ -114,30 +114,21 @@ def headline(
         x, y = float(force["mean"]), float(success["mean"])
         xerr = [[x - float(force["mean_low"])], [float(force["mean_high"]) - x]]
         yerr = [[y - float(success["mean_low"])], [float(success["mean_high"]) - y]]
+        shown = label[len(family) + 1 :] if label.startswith(family + " ") else label
+        name = f"{family}: {_short(shown, 34)}" if per_label else (family if family not in seen else None)
         ax.errorbar(x, y, xerr=xerr, yerr=yerr, fmt=FAMILY_MARKERS[family], ms=9, capsize=4,
-                    color=FAMILY_COLORS[family], label=family if family not in seen else None)  # fmt: skip
+                    color=FAMILY_COLORS[family], label=name)  # fmt: skip
         seen.add(family)
-        points.append((x, y, label, float(force["mean_high"])))
-    right = max([high for *_, high in points] + [1.0]) * 1.08
-    placed: list[tuple[float, float]] = []
-    for x, y, label, _ in sorted(points, key=lambda p: p[0]):
-        # labels left of markers in the right part, so none leaves the axes; near neighbours alternate above/below
-        left_side = x > 0.6 * right
-        crowded = sum(abs(x - px) < 0.25 * right and abs(y - py) < 0.08 for px, py in placed)
-        dy = 7 if crowded % 2 == 0 else -14
-        ax.annotate(_short(label, 32), (x, y), textcoords="offset points", xytext=(-8 if left_side else 8, dy),
-                    ha="right" if left_side else "left", fontsize=7.5)  # fmt: skip
-        placed.append((x, y))
     limit = next((r[0].force_limit for r in records.values() if r), np.inf)
     if np.isfinite(limit):
         ax.axvline(limit, color="k", lw=0.8, ls=":", label=f"force limit {limit:g} N")
     ax.set_xlabel("mean peak contact force per episode, N (lower is better)")
     ax.set_ylabel("success rate (final step), fraction")
     ax.set_ylim(-0.05, 1.12)
-    ax.set_xlim(0, right)
+    ax.set_xlim(left=0)
     n = int(summary.loc[summary["metric"] == "success", "n"].max())
     ax.set_title(f"success against peak force (means, 95 % CIs, n = {n})", fontsize=10)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=7.5, loc="center right", framealpha=0.9)
     ax.grid(alpha=0.3)
 
     top, bottom = fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])
@@ -163,8 +154,10 @@ def headline(
             f"gain schedule over a representative episode (seed {record.seed}, episode {record.episode}: "
             "median return)",
             fontsize=10,
+            pad=22,
         )
-        top.legend(fontsize=7.5, loc="best")
+        top.legend(fontsize=7.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False,
+                   borderaxespad=0.2)  # fmt: skip
     else:
         top.text(0.5, 0.5, "no learned-gain configuration", ha="center", va="center", transform=top.transAxes)
     top.set_ylabel("K* (transl. mean), N/m")
@@ -174,8 +167,6 @@ def headline(
     top.tick_params(labelbottom=False)
     for a in (top, bottom):
         a.grid(alpha=0.3)
-    if env_name:
-        ax.text(0.01, 0.01, env_name, transform=ax.transAxes, fontsize=7, color="0.4")
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path

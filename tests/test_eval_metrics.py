@@ -251,7 +251,7 @@ def test_improvement_probability_is_the_mann_whitney_u_over_m_n():
 
 
 def test_a_registered_metric_reaches_episodes_tables_and_verdicts():
-    from impedance_gym.eval.report import _summary_tables
+    from impedance_gym.eval.content import _summary_tables
 
     metric = m.Metric("final_force", "N", "lower", "Contact force", lambda record: float(record.force[-1]))
     m.register(metric)
