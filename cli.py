@@ -124,8 +124,8 @@ def _demo(args: argparse.Namespace) -> int:
     from .eval.report import OutputError, check_output
 
     try:
-        check_output(args.out, args.overwrite)
         configs = demo_configurations(args.env, args.level)  # fails before any rollout
+        check_output(args.out, args.overwrite)
     except (NoShippedAgentError, OutputError, ValueError) as error:
         return _fail("demo", str(error))
     from tqdm.auto import tqdm

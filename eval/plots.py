@@ -263,6 +263,7 @@ def stiffness_vs_contact(
         ax.scatter(force, stiffness, s=4, alpha=0.3, color=f"C{i % 10}", label=_short(label, 44))
     ax.axvline(CONTACT_THRESHOLD, color="k", lw=0.8, ls=":", label=f"contact threshold {CONTACT_THRESHOLD:g} N")
     ax.set_xscale("symlog", linthresh=1.0)
+    ax.set_xlim(left=0.0)  # forces are magnitudes: no negative decades
     ax.set_yscale("log")
     ax.set_xlabel("peak contact force, N")
     ax.set_ylabel("K* (translational mean), N/m")

@@ -61,7 +61,7 @@ def test_bad_input_gives_one_line_and_exit_2_before_any_rollout(argv, message, t
     assert cli.main([*argv, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(message) and err.count("\n") == 1, err
-    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+    assert not (tmp_path / "out").exists()  # nothing created either
 
 
 def test_output_is_never_overwritten_silently(tmp_path, capsys, monkeypatch):
