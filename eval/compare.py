@@ -1,13 +1,13 @@
 """Configurations to compare (learned gains, fixed gains, scripted baselines) and their rollouts.
 
-A :class:`Configuration` is a policy plus how to build its env:
+A :class:`Configuration` is a policy plus how to build its env (its :meth:`~Configuration.build`):
 
-* ``agent`` — a trained agent (:func:`impedance_gym.policies.load`: a shipped
-  name or a run/agent folder) with its own gains (variable or fixed, as trained);
-* ``agent`` with ``fixed_K`` — the same agent with its gain outputs replaced by
+* :class:`AgentConfiguration` — a trained agent (:func:`impedance_gym.policies.load`:
+  a shipped name or a run/agent folder) with its own gains (variable or fixed, as trained);
+  with ``fixed_K``, the same agent with its gain outputs replaced by
   constants (:class:`~impedance_gym.policies.FixedGainsWrapper`: K* from
   :func:`stiffness_vector`, the damping ratio and M* at the env's default fixed gains);
-* ``baseline`` — the task's scripted policy
+* :class:`ScriptedConfiguration` — the task's scripted policy
   (:func:`~impedance_gym.policies.scripted_policy`) in a ``gains="fixed"`` env
   with ``fixed_gains={"K": stiffness_vector(...)}`` (the env's default when None).
 
@@ -33,7 +33,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -48,57 +48,76 @@ LEVEL_FACTORS = {"low": 1.0 / 3.0, "medium": 1.0, "high": 3.0}
 
 @dataclass(frozen=True)
 class Configuration:
-    """One thing to evaluate.
+    """One thing to evaluate: it builds its own policy and env (:meth:`build`). Use :class:`AgentConfiguration`
+    or :class:`ScriptedConfiguration`.
 
     Attributes:
         label: its name in tables and plots.
-        kind: ``"agent"`` or ``"baseline"``.
-        source: the agent's name or folder (``"agent"``), or the env id (``"baseline"``).
+        source: the agent's name or folder (agents), or the env id (scripted baselines).
         fixed_K: the constant stiffness (scalar, N/m) or None (the agent's own gains; the env's default fixed K*).
         level: the level name it came from (``"low"``, ``"medium"``, ``"high"``, a number as text) or "".
         env_kwargs: extra ``gym.make`` keyword arguments; for an agent they update the ones it was trained with
             (e.g. ``mass_scale`` or ``sensor`` for a robustness study).
-        agent_gains: the gains mode the agent was trained in (agents only).
+        kind: ``"agent"`` or ``"baseline"`` (a class constant, for tables and JSON).
     """
 
     label: str
-    kind: str
     source: str
     fixed_K: float | None = None
     level: str = ""
     env_kwargs: tuple[tuple[str, Any], ...] = ()
-    agent_gains: str = ""
+    kind: ClassVar[str] = ""
 
     @property
     def gains(self) -> str:
         """``"learned"`` (an agent's own variable gains), ``"fixed (trained)"`` (an agent trained with fixed
         gains, run as trained) or ``"fixed"`` (gains held here)."""
-        if self.kind == "agent" and self.fixed_K is None:
-            return "fixed (trained)" if self.agent_gains == "fixed" else "learned"
-        return "fixed"
+        raise NotImplementedError
 
     @property
     def family(self) -> str:
         """The figure group: one of :data:`FAMILIES`."""
-        if self.kind == "baseline":
-            return "scripted"
+        raise NotImplementedError
+
+    def build(self) -> tuple[Any, gym.Env]:
+        """(policy, env) of this configuration (see the module docstring); the caller closes the env."""
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        """Its fields, kind, gains and family (for results.json)."""
+        return dataclasses.asdict(self) | {"kind": self.kind, "gains": self.gains, "family": self.family}
+
+    def at_stiffness(self, label: str, fixed_K: float, level: str) -> Configuration:
+        """This configuration with its gains held at ``fixed_K`` (N/m), under a new label."""
+        return dataclasses.replace(self, label=label, fixed_K=float(fixed_K), level=level)
+
+
+@dataclass(frozen=True)
+class AgentConfiguration(Configuration):
+    """A trained agent (:func:`impedance_gym.policies.load`: ``source`` is a shipped name or a run/agent folder),
+    with its own gains, or with its gain outputs held at ``fixed_K``
+    (:class:`~impedance_gym.policies.FixedGainsWrapper`).
+
+    Attributes:
+        agent_gains: the gains mode the agent was trained in.
+    """
+
+    agent_gains: str = ""
+    kind: ClassVar[str] = "agent"
+
+    @property
+    def gains(self) -> str:
+        if self.fixed_K is not None:
+            return "fixed"
+        return "fixed (trained)" if self.agent_gains == "fixed" else "learned"
+
+    @property
+    def family(self) -> str:
         if self.fixed_K is not None:
             return "learned, gains held"
         return "fixed-gain agent" if self.agent_gains == "fixed" else "learned"
 
     def build(self) -> tuple[Any, gym.Env]:
-        """(policy, env) of this configuration (see the module docstring); the caller closes the env.
-
-        Raises:
-            ValueError: an unknown ``kind``.
-        """
-        if self.kind == "agent":
-            return self._build_agent()
-        if self.kind == "baseline":
-            return self._build_baseline()
-        raise ValueError(f"kind must be 'agent' or 'baseline', got {self.kind!r}")
-
-    def _build_agent(self) -> tuple[Any, gym.Env]:
         from ..policies import FixedGainsWrapper, load
 
         agent = load(self.source)
@@ -110,7 +129,23 @@ class Configuration:
             env = FixedGainsWrapper(env, K=stiffness_vector(env, self.fixed_K, clip=True), **extra)
         return agent, env
 
-    def _build_baseline(self) -> tuple[Any, gym.Env]:
+
+@dataclass(frozen=True)
+class ScriptedConfiguration(Configuration):
+    """The task's scripted baseline (:func:`~impedance_gym.policies.scripted_policy`; ``source`` is the env id)
+    in a ``gains="fixed"`` env at ``fixed_K`` (the env's default fixed K* when None)."""
+
+    kind: ClassVar[str] = "baseline"
+
+    @property
+    def gains(self) -> str:
+        return "fixed"
+
+    @property
+    def family(self) -> str:
+        return "scripted"
+
+    def build(self) -> tuple[Any, gym.Env]:
         from ..policies import scripted_policy
 
         kwargs = dict(self.env_kwargs)
@@ -124,10 +159,6 @@ class Configuration:
             kwargs["fixed_gains"] = {**kwargs.get("fixed_gains", {}), "K": stiffness.tolist()}
         env = gym.make(self.source, **kwargs)
         return scripted_policy(env), env
-
-    def at_stiffness(self, label: str, fixed_K: float, level: str) -> Configuration:
-        """This configuration with its gains held at ``fixed_K`` (N/m), under a new label."""
-        return dataclasses.replace(self, label=label, fixed_K=float(fixed_K), level=level)
 
 
 FAMILIES = ("learned", "learned, gains held", "fixed-gain agent", "scripted")
@@ -282,10 +313,11 @@ def build_configurations(
         if agent.env_id != env_id:
             raise ValueError(f"agent {source!r} was trained on {agent.env_id!r}, not {env_id!r}")
         label = agent_label(agent, source)
-        configs.append(Configuration(label, "agent", str(source), agent_gains=agent.config.gains))
+        as_trained = AgentConfiguration(label, str(source), agent_gains=agent.config.gains)
+        configs.append(as_trained)
         notes["models"][label] = display_path(agent.path)
         if agent.config.gains != "fixed":
-            searched.append(configs[-1])
+            searched.append(as_trained)
         if not base_kwargs:
             base_kwargs = {k: v for k, v in agent.env_kwargs.items() if k not in ("gains", "fixed_gains")}
         if agent.config.gains != "fixed" and levels:
@@ -295,23 +327,20 @@ def build_configurations(
             finally:
                 env.close()
             for level, value in values.items():
-                configs.append(
-                    Configuration(f"{label} K={value:g} ({level})", "agent", str(source), value, level,
-                                  agent_gains=agent.config.gains)
-                )  # fmt: skip
+                configs.append(as_trained.at_stiffness(f"{label} K={value:g} ({level})", value, level))
     if baseline:
         env = gym.make(env_id, **base_kwargs)
         try:
             values = stiffness_levels(env, levels) if levels else {"default": None}
         finally:
             env.close()
+        scripted = ScriptedConfiguration("scripted", env_id, env_kwargs=tuple(sorted(base_kwargs.items())))
         for level, value in values.items():
             shown = "default K" if value is None else f"K={value:g}"
             configs.append(
-                Configuration(f"scripted {shown} ({level})", "baseline", env_id, value, level,
-                              tuple(sorted(base_kwargs.items())))
-            )  # fmt: skip
-        searched.append(Configuration("scripted", "baseline", env_id, None, "", tuple(sorted(base_kwargs.items()))))
+                dataclasses.replace(scripted, label=f"scripted {shown} ({level})", fixed_K=value, level=level)
+            )
+        searched.append(scripted)
     if grid:
         if set(grid_seeds) & set(eval_seeds):
             raise ValueError(f"grid seeds {sorted(grid_seeds)} must be held out from the evaluation seeds")

@@ -30,7 +30,7 @@ import gymnasium as gym
 from ..policies import AgentSpec, pretrained
 from ..policies.artifacts import pretrained_root
 from ..policies.rollout import EpisodeRecord
-from .compare import Configuration, display_path, stiffness_levels
+from .compare import AgentConfiguration, Configuration, ScriptedConfiguration, display_path, stiffness_levels
 
 DEMO_ENV = "impedance_gym/PegInHole-v0"
 DEMO_EPISODES = 60
@@ -95,14 +95,14 @@ def demo_configurations(env_id: str, level: str = DEMO_LEVEL) -> tuple[list[Conf
     for _, name in pick_agents(env_id).items():
         spec = AgentSpec.read(root / name / "config.yaml")
         label = f"{name} ({spec.gains})"
-        configs.append(Configuration(label, "agent", name, agent_gains=spec.gains))
+        configs.append(AgentConfiguration(label, name, agent_gains=spec.gains))
         notes["models"][label] = display_path(root / name)
     env = gym.make(env_id, gains="fixed")
     try:
         value = stiffness_levels(env, [level])[level]
     finally:
         env.close()
-    configs.append(Configuration(f"scripted K={value:g} ({level})", "baseline", env_id, value, level))
+    configs.append(ScriptedConfiguration(f"scripted K={value:g} ({level})", env_id, value, level))
     return configs, notes
 
 

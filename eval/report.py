@@ -176,7 +176,7 @@ def run_eval(
     results = {
         "settings": settings,
         "significance_rule": SIGNIFICANCE_RULE,
-        "configurations": [asdict(c) | {"gains": c.gains, "family": c.family} for c in configs],
+        "configurations": [c.to_dict() for c in configs],
         "summary": summary.to_dict(orient="records"),
         "probability_of_improvement": improvement.to_dict(orient="records"),
         "verdicts": [asdict(v) for v in found],

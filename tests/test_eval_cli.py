@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 from helpers import run_cli
 
-from impedance_gym.eval.compare import Configuration, stiffness_levels
+from impedance_gym.eval.compare import AgentConfiguration, ScriptedConfiguration, stiffness_levels
 from impedance_gym.eval.metrics import METRICS
 from impedance_gym.eval.run import evaluate
 
@@ -64,8 +64,8 @@ def test_levels_are_multiples_of_the_default_fixed_stiffness_within_bounds():
 
 def test_every_configuration_meets_the_same_episodes():
     configs = [
-        Configuration("a", "baseline", UNIT_MASS),
-        Configuration("b", "baseline", UNIT_MASS, fixed_K=300.0, level="medium"),
+        ScriptedConfiguration("a", UNIT_MASS),
+        ScriptedConfiguration("b", UNIT_MASS, fixed_K=300.0, level="medium"),
     ]
     table, records = evaluate(configs, seeds=[0, 2], episodes=2)
     assert list(table["seed"]) == [0, 0, 2, 2] * 2 and list(table["episode"]) == [0, 1] * 4
@@ -76,7 +76,7 @@ def test_every_configuration_meets_the_same_episodes():
 
 
 def test_two_processes_give_the_records_of_one():
-    configs = [Configuration("a", "baseline", UNIT_MASS), Configuration("b", "baseline", UNIT_MASS, 900.0, "high")]
+    configs = [ScriptedConfiguration("a", UNIT_MASS), ScriptedConfiguration("b", UNIT_MASS, 900.0, "high")]
     finished = []
     table1, records1 = evaluate(configs, seeds=[0, 1], episodes=3, workers=1)
     table2, records2 = evaluate(
@@ -164,7 +164,7 @@ def test_grid_search_picks_the_best_mean_on_held_out_seeds():
     from impedance_gym.eval.compare import grid_search
     from impedance_gym.eval.report import build_configurations
 
-    template = Configuration("scripted", "baseline", UNIT_MASS)
+    template = ScriptedConfiguration("scripted", UNIT_MASS)
     best, grid = grid_search(template, [900.0, 100.0], seeds=[100], episodes=3, metric="peak_force")
     assert list(grid["K"]) == [900.0, 100.0] and (grid["n"] == 3).all()
     assert best == grid["K"].iloc[int(np.argmin(grid["mean"]))]  # lower peak force is better
@@ -186,10 +186,18 @@ def test_grid_search_picks_the_best_mean_on_held_out_seeds():
 
 
 def test_gains_category_of_each_configuration():
-    assert Configuration("a", "agent", "dir", agent_gains="variable_kd").gains == "learned"
-    assert Configuration("a", "agent", "dir", agent_gains="fixed").gains == "fixed (trained)"
-    assert Configuration("a", "agent", "dir", fixed_K=300.0, agent_gains="variable_kd").gains == "fixed"
-    assert Configuration("a", "baseline", UNIT_MASS).gains == "fixed"
+    assert AgentConfiguration("a", "dir", agent_gains="variable_kd").gains == "learned"
+    assert AgentConfiguration("a", "dir", agent_gains="fixed").gains == "fixed (trained)"
+    assert AgentConfiguration("a", "dir", fixed_K=300.0, agent_gains="variable_kd").gains == "fixed"
+    assert ScriptedConfiguration("a", UNIT_MASS).gains == "fixed"
+    families = [
+        AgentConfiguration("a", "dir", agent_gains="variable_kd").family,
+        AgentConfiguration("a", "dir", fixed_K=300.0, agent_gains="variable_kd").family,
+        AgentConfiguration("a", "dir", agent_gains="fixed").family,
+        ScriptedConfiguration("a", UNIT_MASS, 300.0).family,
+    ]
+    assert families == ["learned", "learned, gains held", "fixed-gain agent", "scripted"]
+    assert ScriptedConfiguration("a", UNIT_MASS).to_dict()["kind"] == "baseline"
 
 
 @pytest.mark.slow
@@ -210,7 +218,7 @@ def test_a_cartesian_level_scales_every_axis_and_an_agents_is_clipped_to_the_bou
     np.testing.assert_allclose(half[3:] / half[:3], default[3:] / default[:3])
     env.close()
     # the scripted baseline at a level: the fixed gains in force are the scaled default on every axis, unclipped
-    policy, baseline_env = build(Configuration("b", "baseline", "impedance_gym/Reach-v0", fixed_K=2 * default[0]))
+    policy, baseline_env = build(ScriptedConfiguration("b", "impedance_gym/Reach-v0", fixed_K=2 * default[0]))
     obs, _ = baseline_env.reset(seed=0)
     info = baseline_env.step(policy.predict(obs)[0])[4]
     np.testing.assert_allclose(info["K"], 2 * default)

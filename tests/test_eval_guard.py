@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from impedance_gym.cli import main
-from impedance_gym.eval.compare import Configuration
+from impedance_gym.eval.compare import AgentConfiguration, ScriptedConfiguration
 from impedance_gym.eval.guard import (
     GUARD_METRICS,
     GUARD_SUFFIX,
@@ -24,9 +24,9 @@ REACH = "impedance_gym/Reach-v0"
 
 def test_guard_configurations_carry_the_tank_and_keep_everything_else():
     configs = [
-        Configuration("agent", "agent", "runs/x", agent_gains="variable_kd"),
-        Configuration("scripted K=100 (low)", "baseline", REACH, 100.0, "low", (("mass_scale", 1.2),)),
-        Configuration("already", "baseline", REACH, env_kwargs=(("passivity", "none"), ("tank_capacity", 1.0))),
+        AgentConfiguration("agent", "runs/x", agent_gains="variable_kd"),
+        ScriptedConfiguration("scripted K=100 (low)", REACH, 100.0, "low", (("mass_scale", 1.2),)),
+        ScriptedConfiguration("already", REACH, env_kwargs=(("passivity", "none"), ("tank_capacity", 1.0))),
     ]
     guarded = guard_configurations(configs)
     assert [c.label for c in guarded] == [c.label + " +tank" for c in configs]
@@ -71,7 +71,7 @@ def test_comparison_finds_a_significant_change_and_says_when_there_is_none():
                              energy=3.0 + noise))  # fmt: skip
     table = pd.DataFrame(rows)
     records = {"a +tank": [_record(0.0)] * 20, "b +tank": [_record(0.3)] * 20}
-    configs = [Configuration("a", "baseline", REACH), Configuration("b", "baseline", REACH)]
+    configs = [ScriptedConfiguration("a", REACH), ScriptedConfiguration("b", REACH)]
     configs += guard_configurations(configs)
     result = guard_comparison(table, records, configs, reps=300)
     assert [(r["configuration"], r["metric"]) for r in result["rows"]] == [

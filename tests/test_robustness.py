@@ -13,7 +13,7 @@ from helpers import run_cli
 
 from impedance_gym.envs.feedback import SensorRealism
 from impedance_gym.eval import robustness as rb
-from impedance_gym.eval.compare import Configuration
+from impedance_gym.eval.compare import AgentConfiguration, ScriptedConfiguration
 
 REACH = "impedance_gym/Reach-v0"
 PEG = "impedance_gym/PegInHole-v0"
@@ -90,8 +90,8 @@ def test_sensor_overrides_update_the_configurations_own_sensor():
 
 def test_point_configurations_merge_overrides_and_keep_labels():
     configs = [
-        Configuration("scripted", "baseline", REACH, 300.0, "low", (("control_freq", 10.0), ("mass_scale", 0.5))),
-        Configuration("agent", "agent", "some/run"),
+        ScriptedConfiguration("scripted", REACH, 300.0, "low", (("control_freq", 10.0), ("mass_scale", 0.5))),
+        AgentConfiguration("agent", "some/run"),
     ]
     point = rb.parse_sweep("model_error=1.2", REACH).points[0]
     swept = rb.point_configurations(configs, point)
@@ -162,11 +162,10 @@ def test_equal_configurations_hold_up_equally_and_one_has_nothing_to_compare():
 
 def test_run_sweeps_rejects_no_episodes():
     with pytest.raises(ValueError, match="sweep episodes must be at least 1, got 0"):
-        rb.run_sweeps([Configuration("a", "baseline", REACH)], [], [0], 0)
+        rb.run_sweeps([ScriptedConfiguration("a", REACH)], [], [0], 0)
 
 
 # -- end to end ----------------------------------------------------------------------------------------------------
-
 
 
 @pytest.fixture(scope="module")
@@ -236,7 +235,7 @@ def test_videos_hold_one_frame_per_step_plus_the_reset(tmp_path):
     pytest.importorskip("imageio_ffmpeg")
     from impedance_gym.eval.video import record_videos
 
-    config = Configuration("scripted short", "baseline", REACH, env_kwargs=(("max_episode_steps", 4),))
+    config = ScriptedConfiguration("scripted short", REACH, env_kwargs=(("max_episode_steps", 4),))
     files = record_videos([config], [0, 1], episodes=1, count=1, out_dir=tmp_path / "videos")
     assert [f.name for f in files] == ["scripted_short_seed0_ep0.mp4"]
     frames = imageio.imread(files[0])
