@@ -146,7 +146,8 @@ def headline(
                 shown.append((best_fixed, match[0], family_of[best_fixed]))
         for name, rec, family in shown:
             t = np.arange(1, rec.steps + 1) * rec.dt
-            top.plot(t, stiffness_profile(rec), color=FAMILY_COLORS[family], label=f"{family}: {_short(name, 40)}")
+            shown = name[len(family) + 1 :] if name.startswith(family + " ") else name
+            top.plot(t, stiffness_profile(rec), color=FAMILY_COLORS[family], label=f"{family}: {_short(shown, 40)}")
             bottom.plot(t, rec.force, color=FAMILY_COLORS[family])
         if np.isfinite(limit):
             bottom.axhline(limit, color="k", lw=0.8, ls=":")
