@@ -244,11 +244,3 @@ def _robustness_and_videos(
         results["videos"] = [str(path.relative_to(out)) for path in files]
         blocks += [("h2", "Videos"), ("ul", results["videos"])]
     return blocks
-
-
-def stage_share(results: dict[str, Any], total_seconds: float) -> dict[str, float]:
-    """Seconds per stage of a run (``results["settings"]["stage_seconds"]``) and the start-up before it
-    (``total_seconds`` minus the stages), for the demo's timing line."""
-    stages = dict(results["settings"].get("stage_seconds", {}))
-    stages["start-up and the rest"] = max(0.0, total_seconds - sum(stages.values()))
-    return stages

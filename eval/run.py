@@ -18,7 +18,6 @@ finished configuration, in configuration order as they finish.
 from __future__ import annotations
 
 import multiprocessing
-import os
 import queue
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -30,9 +29,6 @@ import pandas as pd
 from ..policies.rollout import EpisodeRecord, rollout
 from .compare import Configuration
 from .metrics import episode_metrics
-
-DEFAULT_WORKERS = 2
-"""Rollout processes of ``impedance-gym eval`` and ``demo`` (the machine has 2 cores)."""
 
 Chunk = tuple[int, int, int, int]
 """(configuration index, seed, first episode, end episode)."""
@@ -224,12 +220,3 @@ def evaluate(
     """Run every configuration: (:func:`table_of` its records; label -> records in run order)."""
     records = run_records(configs, seeds, episodes, workers, progress, on_done)
     return table_of(configs, records), records
-
-
-def default_workers() -> int:
-    """:data:`DEFAULT_WORKERS`, or fewer when this process may use fewer CPUs."""
-    try:
-        available = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        available = os.cpu_count() or 1
-    return max(1, min(DEFAULT_WORKERS, available))
