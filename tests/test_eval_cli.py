@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pandas as pd
 import pytest
 from helpers import run_cli
 
-from impedance_gym.eval.compare import Configuration, evaluate, stiffness_levels
+from impedance_gym.eval.compare import AgentConfiguration, ScriptedConfiguration, stiffness_levels
 from impedance_gym.eval.metrics import METRICS
+from impedance_gym.eval.run import evaluate
 
 UNIT_MASS = "impedance_gym/UnitMass-v0"
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-
 
 
 @pytest.fixture(scope="module")
@@ -65,8 +64,8 @@ def test_levels_are_multiples_of_the_default_fixed_stiffness_within_bounds():
 
 def test_every_configuration_meets_the_same_episodes():
     configs = [
-        Configuration("a", "baseline", UNIT_MASS),
-        Configuration("b", "baseline", UNIT_MASS, fixed_K=300.0, level="medium"),
+        ScriptedConfiguration("a", UNIT_MASS),
+        ScriptedConfiguration("b", UNIT_MASS, fixed_K=300.0, level="medium"),
     ]
     table, records = evaluate(configs, seeds=[0, 2], episodes=2)
     assert list(table["seed"]) == [0, 0, 2, 2] * 2 and list(table["episode"]) == [0, 1] * 4
@@ -76,14 +75,35 @@ def test_every_configuration_meets_the_same_episodes():
     assert (table["mean_stiffness"] == 300.0).all() and len(records["a"]) == 4
 
 
+def test_two_processes_give_the_records_of_one():
+    configs = [ScriptedConfiguration("a", UNIT_MASS), ScriptedConfiguration("b", UNIT_MASS, 900.0, "high")]
+    finished = []
+    table1, records1 = evaluate(configs, seeds=[0, 1], episodes=3, workers=1)
+    table2, records2 = evaluate(
+        configs, seeds=[0, 1], episodes=3, workers=2, on_done=lambda label, r: finished.append(label)
+    )
+    assert sorted(finished) == ["a", "b"]
+    pd.testing.assert_frame_equal(table1, table2)
+    for label in ("a", "b"):
+        assert [(r.seed, r.episode) for r in records2[label]] == [(s, i) for s in (0, 1) for i in range(3)]
+        for r1, r2 in zip(records1[label], records2[label], strict=True):
+            np.testing.assert_array_equal(r1.force, r2.force)
+    assert not table1[table1["label"] == "a"]["peak_force"].equals(table1[table1["label"] == "b"]["peak_force"])
+
+
 @pytest.mark.slow
 def test_eval_cli_exits_cleanly_and_prints_verdicts(eval_run):
     result, out = eval_run
     assert result.returncode == 0, result.stderr
-    assert "- success (fraction, higher is better):" in result.stdout
-    assert f"report: {out}/report.md" in result.stdout
+    labels = [c["label"] for c in json.loads((out / "results.json").read_text())["configurations"]]
+    for label in labels:  # one line per finished configuration, with its headline numbers; one table row each
+        assert re.search(rf"^done {re.escape(label)}: success [\d.]+, mean peak force [\d.]+ N", result.stdout, re.M)
+        assert re.search(rf"^{re.escape(label)} +6 +[\d.]+ \[", result.stdout, re.M)
+    assert re.search(r"^configuration +n +success +peak force, N +return$", result.stdout, re.M)
+    assert f"report: {out}/report.html" in result.stdout
 
 
+@pytest.mark.slow
 def test_eval_cli_writes_metrics_for_every_configuration_and_episode(eval_run, tiny_agent):
     _, out = eval_run
     table = pd.read_csv(out / "metrics.csv")
@@ -112,6 +132,7 @@ def test_eval_cli_writes_metrics_for_every_configuration_and_episode(eval_run, t
     assert {row["reference"] for row in results["probability_of_improvement"]} == {label}
 
 
+@pytest.mark.slow
 def test_eval_cli_reports_say_who_wins_with_sample_sizes(eval_run):
     _, out = eval_run
     report = (out / "report.md").read_text()
@@ -122,11 +143,14 @@ def test_eval_cli_reports_say_who_wins_with_sample_sizes(eval_run):
     assert len(verdict_lines) >= 5
     assert all("wins significantly" in line or "not significant" in line or "no winner" in line
                for line in verdict_lines)  # fmt: skip
-    assert "(n=6)" in report and "Probability of improvement" in report
-    assert "In short: learned gains have the best mean on" in report
+    assert "| n (episodes) |" in report and "Probability of improvement" in report
+    assert "Over all ranked metrics: learned gains have the best mean on" in report
     page = (out / "report.html").read_text()
     assert page.startswith("<!DOCTYPE html>") and "<table" in page and 'src="bars.png"' in page
-    for name in ("bars.png", "profiles.png", "stiffness_vs_contact.png"):
+    # the verdict, then the headline figure, before any table; headers stick; no absolute path anywhere
+    assert page.index('class="verdict"') < page.index('src="headline.png"') < page.index("<table")
+    assert "thead th{position:sticky" in page and str(out) not in page and 'src="/' not in page
+    for name in ("headline.png", "bars.png", "bars_detail.png", "profiles.png", "stiffness_vs_contact.png"):
         assert (out / name).read_bytes()[:8] == PNG
 
 
@@ -140,7 +164,7 @@ def test_grid_search_picks_the_best_mean_on_held_out_seeds():
     from impedance_gym.eval.compare import grid_search
     from impedance_gym.eval.report import build_configurations
 
-    template = Configuration("scripted", "baseline", UNIT_MASS)
+    template = ScriptedConfiguration("scripted", UNIT_MASS)
     best, grid = grid_search(template, [900.0, 100.0], seeds=[100], episodes=3, metric="peak_force")
     assert list(grid["K"]) == [900.0, 100.0] and (grid["n"] == 3).all()
     assert best == grid["K"].iloc[int(np.argmin(grid["mean"]))]  # lower peak force is better
@@ -162,12 +186,21 @@ def test_grid_search_picks_the_best_mean_on_held_out_seeds():
 
 
 def test_gains_category_of_each_configuration():
-    assert Configuration("a", "agent", "dir", agent_gains="variable_kd").gains == "learned"
-    assert Configuration("a", "agent", "dir", agent_gains="fixed").gains == "fixed (trained)"
-    assert Configuration("a", "agent", "dir", fixed_K=300.0, agent_gains="variable_kd").gains == "fixed"
-    assert Configuration("a", "baseline", UNIT_MASS).gains == "fixed"
+    assert AgentConfiguration("a", "dir", agent_gains="variable_kd").gains == "learned"
+    assert AgentConfiguration("a", "dir", agent_gains="fixed").gains == "fixed (trained)"
+    assert AgentConfiguration("a", "dir", fixed_K=300.0, agent_gains="variable_kd").gains == "fixed"
+    assert ScriptedConfiguration("a", UNIT_MASS).gains == "fixed"
+    families = [
+        AgentConfiguration("a", "dir", agent_gains="variable_kd").family,
+        AgentConfiguration("a", "dir", fixed_K=300.0, agent_gains="variable_kd").family,
+        AgentConfiguration("a", "dir", agent_gains="fixed").family,
+        ScriptedConfiguration("a", UNIT_MASS, 300.0).family,
+    ]
+    assert families == ["learned", "learned, gains held", "fixed-gain agent", "scripted"]
+    assert ScriptedConfiguration("a", UNIT_MASS).to_dict()["kind"] == "baseline"
 
 
+@pytest.mark.slow
 def test_a_cartesian_level_scales_every_axis_and_an_agents_is_clipped_to_the_bounds():
     import gymnasium as gym
 
@@ -185,7 +218,7 @@ def test_a_cartesian_level_scales_every_axis_and_an_agents_is_clipped_to_the_bou
     np.testing.assert_allclose(half[3:] / half[:3], default[3:] / default[:3])
     env.close()
     # the scripted baseline at a level: the fixed gains in force are the scaled default on every axis, unclipped
-    policy, baseline_env = build(Configuration("b", "baseline", "impedance_gym/Reach-v0", fixed_K=2 * default[0]))
+    policy, baseline_env = build(ScriptedConfiguration("b", "impedance_gym/Reach-v0", fixed_K=2 * default[0]))
     obs, _ = baseline_env.reset(seed=0)
     info = baseline_env.step(policy.predict(obs)[0])[4]
     np.testing.assert_allclose(info["K"], 2 * default)
