@@ -218,8 +218,25 @@ def policy_step(env: Any, action: np.ndarray, lite_arm: ImpedanceArm | None = No
     env._post_action(action)
 
 
+def disable_fluid(env: Any) -> None:
+    """Turn off MuJoCo's fluid forces in ``env``'s compiled model: ``opt.density = opt.viscosity = 0``.
+
+    robosuite's worlds set air (density 1.2 kg/m³, viscosity 2e-5 Pa·s), and MuJoCo's inertia-box fluid
+    model then drags each body with the box its mass and inertia imply: the Panda's 0.01 kg fingertip
+    bodies get boxes of 2.45 m, the hand one of 1.5 m. On Reach-v0 after one random step that is up to
+    22 N·m of ``qfrc_fluid`` on one joint (gravity torques are about 25 N·m), a drag no real arm has.
+    The exact (``mujoco``) model cancelled it through ``qfrc_passive``, the ``pinocchio`` model could not,
+    so the two differed by 3 to 8 % of ``tau_cmd`` (``docs/physics.md``). The scenes here have no
+    object whose physics needs air, so fluid is off in every scene this package builds.
+    """
+    model = env.sim.model._model
+    model.opt.density = 0.0
+    model.opt.viscosity = 0.0
+
+
 def make_robosuite_env(task: str, robot: str = "Panda", control_freq: float = 20.0, **kwargs: Any) -> Any:
-    """A robosuite env whose arm controller is the impedance law (no cameras, no soft-reset rebuilds).
+    """A robosuite env whose arm controller is the impedance law (no cameras, no soft-reset rebuilds, no
+    fluid forces: :func:`disable_fluid`).
 
     Args:
         task: a robosuite environment name ("Lift", "Door", "Wipe", ...) or a registered custom one.
@@ -236,13 +253,15 @@ def make_robosuite_env(task: str, robot: str = "Panda", control_freq: float = 20
         "reward_shaping": True,
         **kwargs,
     }
-    return robosuite.make(
+    env = robosuite.make(
         task,
         robots=robot,
         controller_configs=impedance_controller_config(robot),
         control_freq=control_freq,
         **options,
     )
+    disable_fluid(env)  # hard_reset=False: robosuite keeps this compiled model across resets
+    return env
 
 
 def make_impedance_arm(env: Any, config: ArmControlConfig, rng: np.random.Generator | None = None) -> ImpedanceArm:

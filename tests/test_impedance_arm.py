@@ -37,12 +37,12 @@ def test_pinocchio_and_mujoco_models_give_the_same_torque(env, space):
         mujoco.mj_step1(arm.model, arm.data)
         arm.compute_torque()
         torques[model] = arm.tau_cmd
-        air_drag = arm.data.qfrc_fluid[arm.dof_ids].copy()
-    # M, bias and J agree to ~1e-13 and so do the joint friction models. What pinocchio does not model
-    # is robosuite's air drag (density 1.2, viscosity 2e-5 on each link's inertia box), a passive force
-    # that the exact model cancels: the torques differ by exactly that.
-    assert np.abs(air_drag).max() > 1.0
-    np.testing.assert_allclose(torques["mujoco"] - torques["pinocchio"], -air_drag, atol=1e-8)
+        fluid = arm.data.qfrc_fluid[arm.dof_ids].copy()
+    # M, bias and J agree to ~1e-13 and so do the joint friction models. robosuite's air drag (density 1.2 on
+    # each body's inertia box), which pinocchio cannot model, is off in every scene make_robosuite_env builds.
+    assert arm.model.opt.density == 0.0 and arm.model.opt.viscosity == 0.0
+    assert not fluid.any()
+    np.testing.assert_allclose(torques["mujoco"], torques["pinocchio"], rtol=1e-9, atol=1e-9)
 
 
 def test_pinocchio_model_closed_loop_deflection(env):
@@ -66,9 +66,10 @@ def test_unmodelled_friction_degrades_tracking(env):
                 physics_step(arm)
                 squared.append(np.sum((arm.data.site_xpos[arm.site_id] - arm.target.position) ** 2))
         errors[model_friction] = np.sqrt(np.mean(squared))
-    # Measured: 0.27 mm RMS with the exact model, 0.30 mm with friction and damping unmodelled.
+    # Measured: 0.270 mm RMS with the exact model, 0.277 mm with friction and damping unmodelled (0.30 mm before
+    # issue 10, when the unmodelled passive force also held robosuite's air drag, now off).
     assert errors[True] < 5e-4
-    assert errors[False] > 1.05 * errors[True]
+    assert errors[False] > 1.02 * errors[True]
 
 
 def test_torques_are_clipped_to_the_actuator_range_and_counted(env):

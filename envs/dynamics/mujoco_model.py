@@ -65,9 +65,9 @@ class MujocoArmModel:
         mujoco.mj_fullM(m, self._mass_full, self._qM)
         mass_matrix = self._mass_full[self._grid].copy()
         bias = self._qfrc_bias[dofs].copy()
-        # H^ on the left of the equation of motion is minus MuJoCo's passive force: joint damping and
-        # robosuite's air drag (density 1.2, viscosity 2e-5 on each body's inertia box); plus the smooth
-        # dry friction of smooth_dry_friction.
+        # H^ on the left of the equation of motion is minus MuJoCo's passive force (joint damping; fluid
+        # forces too, if a model has them: make_robosuite_env turns them off), plus the smooth dry
+        # friction of smooth_dry_friction.
         friction = self.frictionloss * np.tanh(qd / self._friction_velocity) - self._qfrc_passive[dofs]
         mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site_id)
         jacobian = self._jac[:, dofs].copy()
