@@ -23,10 +23,21 @@ ENVIRONMENTS: tuple[EnvRegistration, ...] = (
 """Every environment impedance_gym registers (add a row per new task file)."""
 
 
+EPISODE_LENGTH_WRAPPER = "impedance_gym.envs.episode_length:EpisodeLength"
+"""Applied by ``gym.make`` outside the time limit: tells the env its ``max_episode_steps`` (episode_length.py)."""
+
+
 def register_envs() -> None:
     """Register every impedance_gym environment with Gymnasium (idempotent: registered ids are skipped)."""
     import gymnasium
+    from gymnasium.envs.registration import WrapperSpec
 
+    wrapper = WrapperSpec("EpisodeLength", EPISODE_LENGTH_WRAPPER, {})
     for row in ENVIRONMENTS:
         if row.id not in gymnasium.registry:
-            gymnasium.register(id=row.id, entry_point=row.entry_point, max_episode_steps=row.max_episode_steps)
+            gymnasium.register(
+                id=row.id,
+                entry_point=row.entry_point,
+                max_episode_steps=row.max_episode_steps,
+                additional_wrappers=(wrapper,),
+            )

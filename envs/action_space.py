@@ -13,6 +13,12 @@ Layout, in this order (a slice is present only if the gains mode has it)::
   ``value = low + (high - low) * (a + 1) / 2``.
 * Damping follows ``B* = 2 zeta sqrt(K* M*)`` per axis
   (:meth:`ImpedanceGains.from_diagonal`).
+* Relative inertia (``inertia_scale``, the arm envs): the ``M`` bounds are
+  then multiples of a per-axis reference inertia (the arm's own, diag Lambda
+  or diag M(q)), so the decoded ``M* = ratio * inertia_scale``; fixed gains
+  stay absolute (kg, kg·m²). The rate limit and the observed gains
+  (:meth:`ActionLayout.normalised_gains`) then work on ``M* / inertia_scale``;
+  the rate limit on a relative M* is strict (no rise from the bound's low).
 
 Gains modes (DESIGN §2):
 
@@ -468,14 +474,26 @@ class ActionLayout:
             raise NonFiniteError("action")
         return np.clip(array, -1.0, 1.0)
 
-    def gain_values(self, action: object, previous: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    def gain_values(
+        self,
+        action: object,
+        previous: Mapping[str, np.ndarray] | None = None,
+        inertia_scale: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
         """Per-axis gain values ``{"K", "damping_ratio", "M"}`` (each (d,)) an action decodes to (see :meth:`check`).
 
         Decoded gains come from the action, the others are copies of the fixed gains. With
         ``previous`` (the gains in force, same keys) and a :attr:`rate_limit`, the decoded gains
-        move at most the limit from ``previous``.
+        move at most the limit from ``previous``. With ``inertia_scale`` ((d,), > 0: kg, kg·m²), a
+        decoded M* is ``ratio * inertia_scale``, the ratio decoded in the ``M`` bounds (and
+        rate-limited from ``previous["M"] / inertia_scale``); a fixed M* is taken as it is.
         """
         unit = self.check(action)
+        relative = inertia_scale is not None and "M" in self.variable_gains
+        if relative:
+            scale = np.asarray(inertia_scale, dtype=np.float64)
+            if previous is not None:
+                previous = {**previous, "M": np.asarray(previous["M"], dtype=np.float64) / scale}
         values = {}
         for key in GAIN_KEYS:
             if key in self.variable_gains:
@@ -484,15 +502,28 @@ class ActionLayout:
                 values[key] = getattr(self.fixed, key).copy()
         if previous is not None and self.rate_limit is not None and self.variable_gains:
             values = self.rate_limit.apply(previous, values, self.variable_gains, self.bounds)
+            if relative and self.rate_limit.M is not None:
+                # Strictly from the M* in force: a ratio below the low end (an absolute fixed M*, or the arm's
+                # inertia grown since) climbs by the factor, it does not jump to the low end.
+                factor = np.exp(self.rate_limit.M)
+                values["M"] = np.clip(values["M"], previous["M"] / factor, previous["M"] * factor)
+        if relative:
+            values["M"] = values["M"] * scale
         return values
 
-    def decode(self, action: object, previous: Mapping[str, np.ndarray] | None = None) -> DecodedAction:
+    def decode(
+        self,
+        action: object,
+        previous: Mapping[str, np.ndarray] | None = None,
+        inertia_scale: np.ndarray | None = None,
+    ) -> DecodedAction:
         """Decode an action: the unit trajectory increment and this step's gains (pure; see :meth:`check`).
 
-        ``previous``: the gains in force, for the rate limit (see :meth:`gain_values`).
+        ``previous``: the gains in force, for the rate limit; ``inertia_scale``: the reference inertia
+        the ``M`` bounds are relative to (see :meth:`gain_values`).
         """
         unit = self.check(action)
-        values = self.gain_values(unit, previous)
+        values = self.gain_values(unit, previous, inertia_scale)
         if self.mode == "fixed":
             gains = self.fixed.gains  # immutable, so it is shared
         else:
@@ -529,10 +560,12 @@ class ActionLayout:
             action[self._slice_table[_SLICE_OF_KEY[key]]] = self.bounds.to_unit(key, values)
         return action
 
-    def normalised_gains(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
+    def normalised_gains(self, values: Mapping[str, np.ndarray], inertia_scale: np.ndarray | None = None) -> np.ndarray:
         """Per-axis gain values in unit coordinates of the bounds, ``[K | damping_ratio | M]``, shape (3 d,).
 
         Every gain is included whatever the mode (for observations); values
-        outside the bounds saturate at -1 or 1.
+        outside the bounds saturate at -1 or 1. With ``inertia_scale`` the M bounds are relative
+        (see :meth:`gain_values`): M* is observed as ``M* / inertia_scale`` in them.
         """
-        return np.concatenate([self.bounds.to_unit(key, values[key]) for key in GAIN_KEYS])
+        inertia = values["M"] if inertia_scale is None else np.asarray(values["M"]) / inertia_scale
+        return np.concatenate([self.bounds.to_unit(key, inertia if key == "M" else values[key]) for key in GAIN_KEYS])

@@ -17,7 +17,10 @@ is confined to the door's arc, and any virtual-trajectory error across the arc
 returned 200 / 210 / 210 at translational K* = 100 / 500 / 2000 N/m (soft
 gains open the door a few steps later; force penalty at most -0.6), while a
 straight pull that ignores the arc and the stop returned 190 / 169 / 100, its
-force penalty -0.7 / -29 / -98.
+force penalty -0.7 / -29 / -98. (Measured before issue 10, under a fixed 5 cm
+bound on the virtual target's offset, which made a soft spring a 5 N force
+limiter; under ``max_spring_wrench`` a soft spring's target may run up to
+40 N per axis ahead, so a straight pull costs force at soft gains too.)
 
 **Gripper.** Held closed (robosuite action 1) all episode, so the two
 fingertips form one compact hook; the gripper is not part of the action, and
@@ -83,14 +86,18 @@ Weighted terms, in ``info["reward/<name>"]``; they sum to the reward:
 
 So a step earns at most 1.75 (2.0 with the latch). Only the force penalty is
 negative, so a step's reward drops below zero only while the hand presses
-with well over 50 N.
+with well over 50 N, and a stable step earns at least -1
+(:meth:`DoorEnv.worst_step_reward`). A step on which the simulation diverges
+earns -1 for itself and for every step it cuts off (``info["reward/diverged"]``).
 
 ## Episode end
 Truncated after 150 steps (7.5 s at 20 Hz) by the registration's time limit.
 Success does not end the episode (the ``success`` term keeps paying while the
 door stays open, as in robosuite's benchmark); terminated only if the
-simulation diverges (``info["sim_unstable"]``). ``is_success``: hinge angle
-> 0.3 rad (robosuite's criterion). :func:`scripted_action` opens the door in
+simulation diverges (``info["sim_unstable"]``). Success is
+``info["is_success"]`` at the episode's last step: the hinge angle is then
+> 0.3 rad (robosuite's criterion; the door must still be open at the end;
+False on a diverged step). :func:`scripted_action` opens the door in
 about 27 steps (1.35 s); 150 steps leave a learner over five times that to
 find the handle, while robosuite's benchmark horizon of 500 steps (25 s)
 would spend most of each episode holding an open door and cost three times
@@ -99,13 +106,23 @@ the samples per episode.
 ## Arguments
 Those of :class:`~impedance_gym.envs.robosuite_env.RobosuiteImpedanceEnv`, plus
 ``use_latch`` (bool, default False), ``force_limit`` (N, default 50) and
-``force_penalty_span`` (N over the limit that costs 1, default 50). Door defaults to
+``force_penalty_span`` (N over the limit that costs 1, default 50); the env
+attribute ``force_limit`` holds the limit, and ``info["peak_contact_force"]``
+is the peak over the step's physics steps of |F| (N). ``gain_bounds["M"]``
+are multiples of the arm's own inertia per axis (default 0.75 to 4),
+``fixed_gains["M"]`` is in kg and kg·m²; ``max_spring_wrench`` defaults to
+(40 N, 4 N·m) per axis. Door defaults to
 ``inertia_floor=None`` (the hook is compliant; a floored M* of ~50 kg made the pull too sluggish).
 Panda only: the hook, the wrist offset and the hook point of
 :func:`scripted_action` rely on the Panda's hand and finger geometry.
 
 ## Version history
-* v0: initial release.
+* v0: initial release. Revised in place (nothing depended on it yet, issue 10):
+  the virtual target's fixed offset bound became the spring-wrench bound
+  ``max_spring_wrench``; fluid drag off; M* action relative to the arm's
+  inertia (``gain_bounds["M"]`` are ratios); ``peak_contact_force`` and the
+  ``force_limit`` attribute; the episode length read from the time limit; a
+  divergence penalty; only real simulation failures are ``sim_unstable``.
 """
 
 from __future__ import annotations
@@ -132,6 +149,7 @@ class DoorEnv(RobosuiteImpedanceEnv):
     # The hook meets the handle through the fingers, not a stiff face, and the floor's ~50 kg M* made the
     # pull too sluggish for fixed gains to open the door in an episode: no floor unless asked for.
     default_inertia_floor = None
+    default_episode_steps = 150
     #: added to the last (wrist) joint's start angle, so the fingers line up along the handle (rad).
     wrist_offset = -0.5 * np.pi
 
@@ -212,6 +230,10 @@ class DoorEnv(RobosuiteImpedanceEnv):
         terms["success"] = SUCCESS_WEIGHT * float(angle > SUCCESS_ANGLE)
         terms["contact_force"] = 0.0 - FORCE_WEIGHT * float(np.clip(excess, 0.0, 1.0))  # 0.0 -: no -0.0
         return terms
+
+    def worst_step_reward(self) -> float:
+        """-1: the contact-force term at its floor (every other term is >= 0)."""
+        return -FORCE_WEIGHT
 
     def _is_success(self) -> bool:
         return self.hinge_angle > SUCCESS_ANGLE

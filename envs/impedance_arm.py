@@ -30,7 +30,7 @@ from ..control import (
 )
 from ..control.law import check_cartesian_shapes
 from ..control.passivity import EnergyTank
-from ..control.so3 import cross3
+from ..control.so3 import cross3, so3_exp, so3_log
 from ..control.stability import DEFAULT_INERTIA_FLOOR, apply_inertia_floor
 from ..control.trajectory import CartesianSegment, JointSegment
 from ..control.validation import as_array
@@ -237,6 +237,7 @@ class ImpedanceArm:
         self.tau_applied = np.zeros(self.n)
         self.wrench_feedback = np.zeros(6)
         self.clipped_steps = 0
+        self.peak_contact_force = 0.0
         self._target_at: tuple[CartesianSegment | JointSegment, float] = (self.segment, 0.0)
         self._target: CartesianTarget | JointTarget | None = None
 
@@ -249,7 +250,12 @@ class ImpedanceArm:
             self._target = segment.sample(elapsed)
         return self._target
 
-    def command(self, goal: np.ndarray | tuple[np.ndarray, np.ndarray], gains: ImpedanceGains | None = None) -> None:
+    def command(
+        self,
+        goal: np.ndarray | tuple[np.ndarray, np.ndarray],
+        gains: ImpedanceGains | None = None,
+        max_spring_wrench: np.ndarray | None = None,
+    ) -> None:
         """Start a new virtual-trajectory segment towards ``goal`` and switch to ``gains``.
 
         The gains in force may differ from ``gains``: M* is raised to the inertia floor,
@@ -259,6 +265,11 @@ class ImpedanceArm:
             goal: joint space, q* at the segment's end, shape (n,), rad; Cartesian,
                 a ``(position (3,), rotation (3, 3))`` pair in the world frame.
             gains: the impedance for this policy step; None keeps the current one.
+            max_spring_wrench: per-axis bound on the spring's wrench ``K* (x* - x)`` at the goal
+                (Cartesian (6,): N and N·m on world x, y, z then about x, y, z; joint (n,): N·m), or
+                None for no bound. The goal is moved, per axis, to within ``W_i / K*_i`` of the
+                measured pose (K* the stiffness in force after this command; an axis with K* = 0
+                is not bounded), so the bound holds whatever the gains.
 
         Raises:
             ValueError: a goal or gains of the wrong shape, or not finite (nothing changes).
@@ -273,6 +284,8 @@ class ImpedanceArm:
         start = self.next_segment_start()
         if gains is not None:
             self.gains = self._admitted_gains(gains, start)
+        if max_spring_wrench is not None:
+            goal = self._bounded_goal(goal, max_spring_wrench)
         if self.config.space == "cartesian":
             self.segment = CartesianSegment(
                 start.position, start.rotation, goal[0], goal[1], self.control_period, start.twist
@@ -281,6 +294,37 @@ class ImpedanceArm:
             self.segment = JointSegment(start.position, goal, self.control_period, start.velocity)
         self.substep = 0
         self.clipped_steps = 0
+        self.peak_contact_force = 0.0
+
+    def offset_bound(self, max_spring_wrench: np.ndarray) -> np.ndarray:
+        """``W_i / K*_i`` per axis with the stiffness in force (inf where K*_i = 0): m, rad (or rad per joint)."""
+        stiffness = np.diag(self.gains.stiffness)
+        with np.errstate(divide="ignore"):
+            return np.where(stiffness > 0, max_spring_wrench / np.where(stiffness > 0, stiffness, 1.0), np.inf)
+
+    def _bounded_goal(self, goal, max_spring_wrench: np.ndarray):
+        """``goal`` moved per axis to within :meth:`offset_bound` of the measured pose (world frame)."""
+        bound = self.offset_bound(max_spring_wrench)
+        d = self.data
+        if self.config.space == "cartesian":
+            position = d.site_xpos[self.site_id]
+            rotation = d.site_xmat[self.site_id].reshape(3, 3)
+            goal_p = position + np.clip(goal[0] - position, -bound[:3], bound[:3])
+            offset = so3_log(goal[1] @ rotation.T)  # the spring's rotation error, world frame (law.pose_error)
+            clipped = np.clip(offset, -bound[3:], bound[3:])
+            goal_r = goal[1] if np.array_equal(clipped, offset) else so3_exp(clipped) @ rotation
+            return goal_p, goal_r
+        q = d.qpos[self.qpos_ids]
+        return q + np.clip(goal - q, -bound, bound)
+
+    def own_inertia(self) -> np.ndarray:
+        """The arm's own inertia at the data's state: Lambda (6, 6) in Cartesian space, M(q) (n, n) in joint
+        space (kg, kg·m²), from the model portion (what the inertia floor and relative M* use)."""
+        q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
+        terms, kinematics = self.dynamics.compute(q, qd)
+        if self.config.space == "cartesian":
+            return operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
+        return terms.mass_matrix
 
     def next_segment_start(self) -> CartesianTarget | JointTarget:
         """Where the virtual trajectory would be at the next physics step: the next segment starts there,
@@ -338,6 +382,17 @@ class ImpedanceArm:
         d.xfrc_applied[body, 3:] = torque + cross3(lever, force)
 
     # -- physics step ---------------------------------------------------------------------------
+    def contact_force(self) -> float:
+        """Norm of the true external force on the tool (the bodies beyond the wrist sensor: contacts and any
+        applied wrench), N, as MuJoCo solved it at the last physics step (``cfrc_ext``)."""
+        return float(np.linalg.norm(self.data.cfrc_ext[self.tool_body_ids, 3:].sum(axis=0)))
+
+    def record_contact_force(self) -> None:
+        """Fold the last physics step's :meth:`contact_force` into ``peak_contact_force`` (the segment's peak)."""
+        force = self.contact_force()
+        if force > self.peak_contact_force or force != force:  # NaN is kept: a diverged step must show
+            self.peak_contact_force = force
+
     def _cartesian_kernel(self, q, qd, terms, kinematics, elapsed) -> bool | None:
         """The compiled copy of the Cartesian law (:mod:`~impedance_gym.envs.law_kernel`): sets ``tau_cmd``
         and ``tau_applied`` and says whether it clipped; None where it defers to the reference law (a
@@ -367,6 +422,8 @@ class ImpedanceArm:
         """
         if self.external_wrench is not None:
             self._apply_external_wrench()
+        if self.substep:  # cfrc_ext holds the last physics step's forces: at substep 0, the previous segment's
+            self.record_contact_force()
         q = self._qpos[self._qpos_index]
         qd = self._qvel[self._dof_index]
         elapsed = self.substep * self.dt

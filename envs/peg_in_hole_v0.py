@@ -36,9 +36,11 @@ insert in 40 %; sideways-compliant gains (150 N/m) insert in 95 % at 27 N.
 ``Box(-1, 1)``, laid out as ``[trajectory | stiffness | damping ratio | inertia]``
 (the gains slices the mode has; see :mod:`impedance_gym.envs.action_space`).
 Cartesian: trajectory is (dx, dy, dz, drx, dry, drz), at most 1 cm and
-0.05 rad per step; the virtual target stays within 3 cm and 0.2 rad of the
-measured pose, so the commanded force stays within ``K* x 3 cm``. Joint: one
-increment of at most 0.05 rad per joint.
+0.05 rad per step; the virtual target stays, per axis, within
+``max_spring_wrench / K*`` of the measured pose, so the spring commands at
+most 40 N and 4 N·m per axis by default whatever K* (until issue 10 this was a
+3 cm and 0.2 rad offset bound, i.e. ``K* x 3 cm``; the scripted figures above
+were measured with it). Joint: one increment of at most 0.05 rad per joint.
 
 ## Observation space
 float32 vector: the base's (end-effector position, orientation, velocities,
@@ -59,8 +61,9 @@ index  task entry
 ## Rewards
 Per step, with ``lateral`` the distance of the tip from the true hole axis,
 ``depth`` the tip's depth below the hole's top, and ``F`` the magnitude of the
-true contact force on the peg averaged over the step's physics steps (its
-peak is ``info["peak_contact_force"]``; impacts of the arm's 20 to 50 kg of
+true contact force on the peg averaged over the step's physics steps (the
+peak over the physics steps of the true external force on the tool, peg
+included, is ``info["peak_contact_force"]``; impacts of the arm's 20 to 50 kg of
 reflected inertia give peaks of hundreds of newtons for a millisecond):
 
 * ``approach``: ``-0.5 * lateral / (lateral + 1 cm)``: -0.25 at 1 cm, with a
@@ -73,16 +76,22 @@ reflected inertia give peaks of hundreds of newtons for a millisecond):
 * ``success``: ``+1`` while :meth:`is_success` holds.
 * ``excess_force``: ``-min(max(0, F - 40 N) / 40 N, 2)``: bounded, so that one
   jam does not outweigh an episode of progress (an unbounded penalty made the
-  early, random-action returns mostly force noise).
+  early, random-action returns mostly force noise). 40 N is the env attribute
+  ``force_limit``.
 
-The reward is their sum, exactly; each is in ``info["reward/<name>"]``.
+The reward is their sum, exactly; each is in ``info["reward/<name>"]``. A
+stable step earns at least -2.5 (:meth:`PegInHoleEnv.worst_step_reward`); a
+step on which the simulation diverges earns -2.5 for itself and for every
+step it cuts off (``info["reward/diverged"]``).
 
 ## Episode end
 Truncated after 100 steps (5 s at 20 Hz) by the registration's time limit;
 terminated only if the simulation diverges (``info["sim_unstable"]``).
-``is_success``: the tip is inside the hole's opening and at least 3 cm
-(of 4) below its top. The episode goes on after success: holding the peg in
-keeps earning ``success``.
+Success is ``info["is_success"]`` at the episode's last step: the tip is then
+inside the hole's opening and at least 3 cm (of 4) below its top (False on a
+diverged step). The episode goes on after the peg first gets in: holding it
+in keeps earning ``success``, pulling it out loses the episode's success.
+The time-fraction observation divides by the time limit's ``max_episode_steps``.
 
 ## Arguments
 Those of :class:`~impedance_gym.envs.robosuite_env.RobosuiteImpedanceEnv` (``robot``,
@@ -101,11 +110,21 @@ default ``"Panda"``; any robosuite single arm: Sawyer, IIWA, UR5e, Kinova3 ...),
   error (drawn once per episode). A square peg enters a hole 1 mm wider only
   within about ±2.9° of the hole's yaw.
 
+``gain_bounds["M"]`` are multiples of the arm's own inertia per axis (default
+0.75 to 4, above the 0.6 inertia floor: the inertia action acts in contact);
+``fixed_gains["M"]`` is in kg and kg·m². ``max_spring_wrench`` defaults to
+(40 N, 4 N·m) per axis.
+
 :class:`ScriptedInsertion` is a reference policy (align over the observed hole,
 then descend under impedance).
 
 ## Version history
-* v0: initial release.
+* v0: initial release. Revised in place (nothing depended on it yet, issue 10):
+  the virtual target's fixed offset bound became the spring-wrench bound
+  ``max_spring_wrench``; fluid drag off; M* action relative to the arm's
+  inertia (``gain_bounds["M"]`` are ratios); ``peak_contact_force`` and the
+  ``force_limit`` attribute; the episode length read from the time limit; a
+  divergence penalty; only real simulation failures are ``sim_unstable``.
 """
 
 from __future__ import annotations
@@ -228,6 +247,7 @@ class ImpedancePegInHoleScene(ManipulationEnv):
         self.clearance = float(clearance)
         self.chamfer = float(chamfer)
         self.hole_width = PEG_WIDTH + self.clearance
+        self.force_limit = FORCE_LIMIT
         self.start_qpos: np.ndarray | None = None
         kwargs["gripper_types"] = None
         kwargs.setdefault("initialization_noise", None)
@@ -361,7 +381,7 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
 
     robosuite_task = "ImpedancePegInHoleScene"
     trajectory_scale = (0.01, 0.05)
-    max_virtual_offset = (0.03, 0.2)
+    default_episode_steps = EPISODE_STEPS
     gripper_action = 0.0
 
     def _configure_task(
@@ -393,6 +413,7 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
         self.hole_yaw_randomisation = float(hole_yaw_randomisation)
         self.hole_yaw_noise = float(hole_yaw_noise)
         self.hole_width = PEG_WIDTH + self.clearance
+        self.force_limit = FORCE_LIMIT
         self.robosuite_kwargs = {"clearance": self.clearance, "chamfer": self.chamfer}
 
     # -- geometry ------------------------------------------------------------------------------------
@@ -453,7 +474,7 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
             (self.hole_estimate - tip) / POSITION_SCALE,
             [g["depth"] / HOLE_DEPTH],
             axis[:2],
-            [_wrap_quarter(self._peg_yaw() - self.hole_yaw_estimate), self.elapsed_steps / EPISODE_STEPS],
+            [_wrap_quarter(self._peg_yaw() - self.hole_yaw_estimate), self.elapsed_steps / self.episode_steps],
         ))  # fmt: skip
 
     def _reward_terms(self) -> dict[str, float]:
@@ -466,8 +487,12 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
             "descent": 0.5 * (1.0 - misalignment) * float(np.clip(1.0 - height / START_HEIGHT, 0.0, 1.0)),
             "insertion": float(np.clip(g["depth"] / SUCCESS_DEPTH, 0.0, 1.0)) if g["inside"] else 0.0,
             "success": 1.0 if self._is_success() else 0.0,
-            "excess_force": -min(max(0.0, force - FORCE_LIMIT) / FORCE_SCALE, FORCE_PENALTY_CAP),
+            "excess_force": -min(max(0.0, force - self.force_limit) / FORCE_SCALE, FORCE_PENALTY_CAP),
         }
+
+    def worst_step_reward(self) -> float:
+        """-2.5: ``approach`` at its -0.5 limit and ``excess_force`` at its cap (the other terms are >= 0)."""
+        return -0.5 - FORCE_PENALTY_CAP
 
     def _is_success(self) -> bool:
         g = self._geometry()
@@ -479,7 +504,6 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
             "insertion_depth": g["depth"],
             "lateral_error": g["lateral"],
             "contact_force": self._contact_force()[0],
-            "peak_contact_force": self._contact_force()[1],
             "hole_position": self.hole_top.copy(),
         }
 

@@ -20,25 +20,50 @@ matrix's first two columns (6), linear and angular velocity (6), F/T wrench
 scaled by (20 N, 2 N·m) (6), virtual-target offset (6 Cartesian, n joint),
 joint positions and velocities (joint space only, 2n), normalised gains (3d),
 then the task's: path point at the next step minus the end effector (3, m),
-path velocity (3, m/s), episode time fraction (1).
+path velocity (3, m/s), episode time fraction (1: steps taken / the time limit
+``max_episode_steps``, as registered or as given to ``gym.make``).
 
 ## Rewards
-* ``tracking``: ``-|x_ee - p(t)| / 0.05 m`` (weight 1).
+* ``tracking``: ``-min(|x_ee - p(t)|, 1 m) / 0.05 m`` (weight 1; the cap only
+  bounds the term, an arm 1 m off its path has failed anyway).
 * ``orientation``: ``-0.1 * angle from the start orientation / 0.5 rad``.
 
+So a stable step earns at least ``-20 - 0.1 pi / 0.5 = -20.63``
+(:meth:`ReachEnv.worst_step_reward`). A step on which the simulation diverges
+earns that for itself and for every step it cuts off
+(``info["reward/diverged"]``), so diverging never pays better than going on.
+
 ## Episode end
-Truncated after 100 steps (5 s) by the registration's time limit; terminated
-only if the simulation diverges (``info["sim_unstable"]``). ``is_success``:
-mean tracking error so far below 1 cm.
+Truncated after 100 steps (5 s) by the registration's time limit (another
+``max_episode_steps`` given to ``gym.make`` is read by the env: the circle then
+takes that many steps); terminated only if the simulation diverges
+(``info["sim_unstable"]``). Success is ``info["is_success"]`` at the episode's
+last step: the mean tracking error over the whole episode is below 1 cm (it
+is False on a diverged step).
+
+The env attribute ``force_limit`` is None (free space, no force limit);
+``info["peak_contact_force"]`` is the peak over each step's physics steps of
+the true external force on the hand (N; zero in free space, the push under
+``set_external_wrench``).
 
 ## Arguments
 Those of :class:`~impedance_gym.envs.robosuite_env.RobosuiteImpedanceEnv`, plus
 ``radius_range`` (m, default (0.05, 0.08)). ``inertia_floor`` defaults to None
-(free space). Any robosuite arm works
+(free space). ``max_spring_wrench`` defaults to (40 N, 4 N·m) per axis
+(40 N·m per joint in joint space): with any K* in the gain bounds, the arm under
+pushes up to 20 N and 2 N·m is the designed mass-spring-damper (deflection
+F / K*, frequency sqrt(K*/M*); ``docs/physics.md``). ``gain_bounds["M"]`` are
+multiples of the arm's own inertia per axis (default 0.75 to 4);
+``fixed_gains["M"]`` is in kg and kg·m². Any robosuite arm works
 (Panda, Sawyer, IIWA, UR5e, Kinova3, ...).
 
 ## Version history
-* v0: initial release.
+* v0: initial release. Revised in place (nothing depended on it yet, issue 10):
+  the virtual target's fixed 5 cm / 0.3 rad bound became the spring-wrench
+  bound ``max_spring_wrench``; fluid drag off; M* action relative to the arm's
+  inertia; ``peak_contact_force`` and ``force_limit``; the episode length read
+  from the time limit; the tracking term capped at 1 m; a divergence penalty;
+  only real simulation failures are ``sim_unstable``.
 """
 
 from __future__ import annotations
@@ -55,6 +80,9 @@ from .robosuite_env import RobosuiteImpedanceEnv
 
 EPISODE_STEPS = 100
 SUCCESS_ERROR = 0.01  # m
+TRACKING_CAP = 1.0  # m, the largest error the tracking term counts
+TRACKING_SCALE = 0.05  # m
+ORIENTATION_WEIGHT, ORIENTATION_SCALE = 0.1, 0.5  # -, rad
 
 
 class ImpedanceReachScene(ManipulationEnv):
@@ -85,6 +113,7 @@ class ReachEnv(RobosuiteImpedanceEnv):
 
     robosuite_task = "ImpedanceReachScene"
     default_inertia_floor = None  # free space: no stiff contact for the delayed force loop to chatter on
+    default_episode_steps = EPISODE_STEPS
 
     def _configure_task(self, radius_range: tuple[float, float] = (0.05, 0.08)) -> None:
         low, high = (float(r) for r in radius_range)
@@ -102,7 +131,7 @@ class ReachEnv(RobosuiteImpedanceEnv):
         # The circle passes through a point near the start, so the first target is close.
         near_start = start + rng.uniform(-0.02, 0.02, 3)
         self.center = near_start - self.radius * np.array([np.cos(self.phase0), np.sin(self.phase0), 0.0])
-        self.rate = self.direction * 2 * np.pi / (EPISODE_STEPS / self.control_freq)
+        self.rate = self.direction * 2 * np.pi / (self.episode_steps / self.control_freq)  # one lap per episode
         self.error_sum = 0.0
 
     def path(self, time: float) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +147,7 @@ class ReachEnv(RobosuiteImpedanceEnv):
     def _task_observation(self) -> np.ndarray:
         point, velocity = self.path(self._time() + 1.0 / self.control_freq)
         position, _ = self._ee_pose()
-        return np.concatenate((point - position, velocity, [self.elapsed_steps / EPISODE_STEPS]))
+        return np.concatenate((point - position, velocity, [self.elapsed_steps / self.episode_steps]))
 
     def _tracking_error(self) -> float:
         point, _ = self.path(self._time())
@@ -128,7 +157,14 @@ class ReachEnv(RobosuiteImpedanceEnv):
         error = self._tracking_error()
         self.error_sum += error
         angle = float(np.linalg.norm(so3_log(self._ee_pose()[1] @ self.start_rotation.T)))
-        return {"tracking": -error / 0.05, "orientation": -0.1 * angle / 0.5}
+        return {
+            "tracking": -min(error, TRACKING_CAP) / TRACKING_SCALE,
+            "orientation": -ORIENTATION_WEIGHT * angle / ORIENTATION_SCALE,
+        }
+
+    def worst_step_reward(self) -> float:
+        """-20.63: the tracking term at its 1 m cap plus the orientation term at pi rad."""
+        return -TRACKING_CAP / TRACKING_SCALE - ORIENTATION_WEIGHT * np.pi / ORIENTATION_SCALE
 
     def _is_success(self) -> bool:
         return self.elapsed_steps > 0 and self.error_sum / self.elapsed_steps < SUCCESS_ERROR

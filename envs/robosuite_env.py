@@ -7,11 +7,15 @@ owns what every task shares:
 * the action (:mod:`impedance_gym.envs.action_space`): a virtual-trajectory
   increment plus, by gains mode, stiffness, damping ratio and inertia;
 * the virtual trajectory: each action moves the virtual target by at most
-  ``trajectory_scale`` per policy step, and the target is kept within
-  ``max_virtual_offset`` of the measured pose, so force stays bounded by
-  ``K* * max_virtual_offset`` while the spring keeps its meaning across steps;
+  ``trajectory_scale`` per policy step, and the target is kept, per axis, within
+  ``max_spring_wrench / K*`` of the measured pose (K* in force), so the spring's
+  wrench at the target stays within ``max_spring_wrench`` whatever the gains, and
+  the spring keeps its meaning across steps (``docs/physics.md``);
+* the inertia action: M* is decoded relative to the arm's own inertia (``gain_bounds["M"]``
+  are multiples of diag Lambda, or of diag M(q) in joint space, at the command's state);
 * the law at every physics step (:class:`~impedance_gym.envs.impedance_arm.ImpedanceArm`);
-* seeding, soft resets, divergence handling, rendering and the ``info`` contract.
+* seeding, soft resets, divergence handling (a documented terminal penalty), rendering and the
+  ``info`` contract, including ``peak_contact_force`` and the env attribute ``force_limit``.
 
 Wrench convention in ``info`` and observations: the wrench the robot exerts on
 the environment at the end effector, world frame, [N; N·m].
@@ -28,7 +32,7 @@ import numpy as np
 from gymnasium.utils import EzPickle
 
 from ..control import so3_exp, so3_log
-from ..control.exceptions import ImpedanceGymError
+from ..control.exceptions import InvalidGainsError, NonFiniteError, ShapeError
 from ..control.stability import DEFAULT_INERTIA_FLOOR
 from .action_space import (
     DEFAULT_GAIN_RATE_LIMIT,
@@ -50,25 +54,56 @@ from .robosuite_adapter import (
 )
 
 CARTESIAN_FIXED = {"K": [500.0] * 3 + [50.0] * 3, "damping_ratio": 1.0, "M": [2.0] * 3 + [0.1] * 3}
+"""Default fixed gains, Cartesian: K* N/m and N·m/rad, zeta, M* absolute (kg, kg·m²)."""
+INERTIA_RATIO_BOUNDS = (0.75, 4.0)
+"""Default ``gain_bounds["M"]`` of the arm envs: M* between 0.75 and 4 times the arm's own inertia per axis
+(diag Lambda, or diag M(q) in joint space); the low end lies above the 0.6 inertia floor (``docs/physics.md``)."""
 CARTESIAN_BOUNDS = {"K": ([50.0] * 3 + [5.0] * 3, [2000.0] * 3 + [200.0] * 3), "damping_ratio": (0.3, 2.0),
-                    "M": ([0.5] * 3 + [0.02] * 3, [10.0] * 3 + [0.5] * 3)}  # fmt: skip
+                    "M": INERTIA_RATIO_BOUNDS}  # fmt: skip
 JOINT_FIXED = {"K": 100.0, "damping_ratio": 1.0, "M": 0.5}
-JOINT_BOUNDS = {"K": (10.0, 400.0), "damping_ratio": (0.3, 2.0), "M": (0.1, 2.0)}
+JOINT_BOUNDS = {"K": (10.0, 400.0), "damping_ratio": (0.3, 2.0), "M": INERTIA_RATIO_BOUNDS}
+DEFAULT_MAX_SPRING_WRENCH = (40.0, 4.0)
+"""Default ``max_spring_wrench`` in Cartesian space: N per translational axis, N·m per rotational axis
+(twice the largest push, 20 N and 2 N·m, the envs promise to render as the designed spring; docs/physics.md)."""
+DEFAULT_MAX_SPRING_TORQUE = 40.0
+"""Default ``max_spring_wrench`` in joint space, N·m per joint (a 20 N and 2 N·m push at the end effector
+loads any joint of the supported arms with at most about 20 N·m; docs/physics.md)."""
 
 WRENCH_SCALE = np.array([20.0, 20.0, 20.0, 2.0, 2.0, 2.0])
 """Observation scaling of wrenches: N and N·m that map to 1."""
 
 
-def _clamp_ball(point: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
-    offset = point - center
-    norm = float(np.linalg.norm(offset))
-    return point if norm <= radius else center + offset * (radius / norm)
+def spring_wrench_bound(value: object, space: str, n: int) -> np.ndarray | None:
+    """The per-axis spring bound a ``max_spring_wrench`` argument gives: (6,) N and N·m (Cartesian) or (n,) N·m
+    (joint), or None for None (no bound).
 
+    Cartesian takes a ``(force, torque)`` pair of scalars or a 6-vector; joint space a scalar or an n-vector.
 
-def _clamp_rotation(rotation: np.ndarray, center: np.ndarray, angle: float) -> np.ndarray:
-    offset = so3_log(rotation @ center.T)
-    norm = float(np.linalg.norm(offset))
-    return rotation if norm <= angle else so3_exp(offset * (angle / norm)) @ center
+    Raises:
+        ShapeError: ``"max_spring_wrench must have shape (2,) or (6,), got (3,)"`` (joint: ``"() or (7,)"``).
+        NonFiniteError: ``"max_spring_wrench must be finite, got NaN or inf"`` (None disables the bound).
+        InvalidGainsError: ``"max_spring_wrench must be positive, got 0 on axis 0"``.
+    """
+    if value is None:
+        return None
+    array = np.array(value, dtype=np.float64)
+    if space == "cartesian":
+        if array.shape == (2,):
+            array = np.repeat(array, 3)
+        elif array.shape != (6,):
+            raise ShapeError("max_spring_wrench", "(2,) or (6,)", array.shape)
+    else:
+        if array.ndim == 0:
+            array = np.full(n, float(array))
+        elif array.shape != (n,):
+            raise ShapeError("max_spring_wrench", f"() or ({n},)", array.shape)
+    if not np.isfinite(array).all():
+        raise NonFiniteError("max_spring_wrench")
+    if (array <= 0).any():
+        i = int(np.flatnonzero(array <= 0)[0])
+        raise InvalidGainsError(f"max_spring_wrench must be positive, got {array[i]:.6g} on axis {i}")
+    array.setflags(write=False)
+    return array
 
 
 def _quat_wxyz(rotation: np.ndarray) -> np.ndarray:
@@ -104,6 +139,18 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
             own inertia Lambda (None: no floor; ``"default"``: the task's ``default_inertia_floor``).
             Below half of Lambda the delayed force loop chatters on stiff contact
             (:mod:`impedance_gym.control.stability`); the raised M* shows in ``info["M"]``.
+        max_spring_wrench: per-axis bound on the spring's wrench at the virtual target, ``K*_i |x*_i - x_i|
+            <= W_i``: Cartesian, a ``(N, N·m)`` pair or a 6-vector (world axes); joint, N·m, a scalar or
+            one per joint. ``"default"``: the task's ``default_max_spring_wrench`` (Cartesian, (40 N, 4 N·m))
+            or ``default_max_spring_torque`` (joint, 40 N·m); None: no bound (:func:`spring_wrench_bound`).
+
+    ``gain_bounds["M"]`` are ratios to the arm's own inertia per axis (diag Lambda, or diag M(q) in joint
+    space, at each command's state); ``fixed_gains["M"]`` is absolute (kg, kg·m²). The env attribute
+    ``force_limit`` is the task's contact-force limit, N (None if it has none); ``info["peak_contact_force"]``
+    is the peak over the step's physics steps of the true external force on the tool, N. A step that
+    diverges (``info["sim_unstable"]``) ends the episode with reward ``worst_step_reward() * (T - t + 1)``:
+    that step and every step it cuts off paid at the worst rate a stable step can (``T`` the episode
+    length, ``t`` the step's index from 1).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -117,8 +164,13 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
     #: virtual-trajectory increment per policy step at |a| = 1: metres, radians (Cartesian), radians (joint).
     trajectory_scale: ClassVar[tuple[float, float]] = (0.02, 0.1)
     joint_trajectory_scale: ClassVar[float] = 0.05
-    #: the virtual target stays within this of the measured pose: m, rad.
-    max_virtual_offset: ClassVar[tuple[float, float]] = (0.05, 0.3)
+    #: the task's ``max_spring_wrench`` defaults: Cartesian (N, N·m) per axis, joint N·m per joint.
+    default_max_spring_wrench: ClassVar[tuple[float, float]] = DEFAULT_MAX_SPRING_WRENCH
+    default_max_spring_torque: ClassVar[float] = DEFAULT_MAX_SPRING_TORQUE
+    #: the episode length when the registration's time limit is unknown (``episode_steps``).
+    default_episode_steps: ClassVar[int] = 100
+    #: the task's contact-force limit, N (None: it has none); tasks with a limit set it per instance.
+    force_limit: float | None = None
     #: gripper action held every step (robosuite's -1 open .. 1 closed), None if the gripper has no dof.
     gripper_action: ClassVar[float] = 0.0
     camera_name: ClassVar[str] = "frontview"
@@ -143,13 +195,15 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         tank_capacity: float = 0.5,
         inertia_floor: float | str | None = "default",
         gain_rate_limit: Mapping[str, Any] | str | None = "default",
+        max_spring_wrench: Any = "default",
         **task_kwargs: Any,
     ) -> None:
         EzPickle.__init__(self, robot=robot, space=space, gains=gains, model=model,
                           ext_force_source=ext_force_source, fixed_gains=fixed_gains, gain_bounds=gain_bounds,
                           control_freq=control_freq, render_mode=render_mode, sensor=sensor, mass_scale=mass_scale,
                           model_friction=model_friction, passivity=passivity, tank_capacity=tank_capacity,
-                          inertia_floor=inertia_floor, gain_rate_limit=gain_rate_limit, **task_kwargs)  # fmt: skip
+                          inertia_floor=inertia_floor, gain_rate_limit=gain_rate_limit,
+                          max_spring_wrench=max_spring_wrench, **task_kwargs)  # fmt: skip
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if self.supported_robots is not None and robot not in self.supported_robots:
@@ -166,6 +220,8 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
             mass_scale=mass_scale, model_friction=model_friction, passivity=passivity, tank_capacity=tank_capacity,
             inertia_floor=self.default_inertia_floor if inertia_floor == "default" else inertia_floor,
         )  # fmt: skip
+        if space == "cartesian" and max_spring_wrench != "default":  # joint space needs n: checked after the build
+            spring_wrench_bound(max_spring_wrench, space, 0)
         self._configure_task(**task_kwargs)  # validates task kwargs before the costly build
         self.render_mode = render_mode
         self.space_name = space
@@ -183,6 +239,16 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         self.arm = ImpedanceArm(self.model, self.data, arm_binding(self.sim_env), config, 1.0 / control_freq)
         self._bind_arm()
         n = self.arm.n
+        if max_spring_wrench == "default":
+            max_spring_wrench = (
+                self.default_max_spring_wrench if space == "cartesian" else self.default_max_spring_torque
+            )
+        try:
+            self.max_spring_wrench = spring_wrench_bound(max_spring_wrench, space, n)
+        except ValueError:
+            self.close()
+            raise
+        self._episode_steps: int | None = None
         gain_dim = 6 if space == "cartesian" else n
         fixed_default, bounds_default = (
             (CARTESIAN_FIXED, CARTESIAN_BOUNDS) if space == "cartesian" else (JOINT_FIXED, JOINT_BOUNDS)
@@ -264,6 +330,41 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         self._hold_with_fixed_gains()
         self._warnings = int(self.data.warning.number.sum())
         self.elapsed_steps = 0
+        self._inertia_scale = self._own_inertia_diagonal()
+        self._last_ee_wrench = self._measure_wrench()
+
+    @property
+    def episode_steps(self) -> int:
+        """T, the episode length in policy steps: the time limit ``gym.make`` applied (``max_episode_steps``,
+        registered or overridden; set by :class:`~impedance_gym.envs.EpisodeLength`), else
+        ``default_episode_steps``. The time-fraction observation and the divergence penalty use it."""
+        return self._episode_steps or self.default_episode_steps
+
+    def set_episode_steps(self, steps: int | None) -> None:
+        """Set :attr:`episode_steps` (None: back to ``default_episode_steps``); takes effect at the next reset
+        for what a reset draws (Reach's path)."""
+        if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1):
+            raise ValueError(f"episode steps must be a positive integer or None, got {steps!r}")
+        self._episode_steps = None if steps is None else int(steps)
+
+    def worst_step_reward(self) -> float:
+        """A lower bound on one stable step's reward (each task derives it from its reward terms' bounds)."""
+        return 0.0  # the base class pays nothing
+
+    def divergence_penalty(self) -> float:
+        """The reward of a diverging step: :meth:`worst_step_reward` for it and every step it cuts off."""
+        remaining = max(1, self.episode_steps - self.elapsed_steps + 1)
+        return 0.0 + self.worst_step_reward() * remaining  # 0.0 +: no -0.0
+
+    def _own_inertia_diagonal(self) -> np.ndarray:
+        """diag Lambda (Cartesian) or diag M(q) (joint) at the current state: what ``gain_bounds["M"]`` scale."""
+        return np.diag(self.arm.own_inertia()).copy()
+
+    def _measure_wrench(self) -> np.ndarray:
+        """The F/T report of the wrench the robot exerts (world frame, at the end effector), fresh."""
+        position = self.data.site_xpos[self.arm.site_id]
+        arm = self.arm
+        return self._ft_report.measure(position.copy()) if self._ft_report is not arm.feedback else arm.wrench_feedback
 
     def _hold_with_fixed_gains(self) -> None:
         target = self.arm.target
@@ -271,47 +372,50 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         self.arm.command(goal, self.layout.fixed.gains)
 
     def step(self, action: np.ndarray):
-        decoded = self.layout.decode(action, self.gains_in_force())  # raises ValueError before anything changes
+        # raises ValueError before anything changes; M* relative to the arm's inertia at this state
+        decoded = self.layout.decode(action, self.gains_in_force(), self._inertia_scale)
         with single_threaded_blas():  # the law and the inertia floor solve 6x6 and 7x7 systems
             return self._step(decoded)
 
     def _step(self, decoded):
-        self.arm.command(self._goal(decoded.trajectory), decoded.gains)
+        self.arm.command(self._goal(decoded.trajectory), decoded.gains, self.max_spring_wrench)
         gripper = np.full(self._gripper_dim, self.gripper_action)
         unstable = False
         try:
             policy_step(self.sim_env, gripper, self._lite_arm)
-        except (mujoco.FatalError, ImpedanceGymError, ValueError, FloatingPointError):
+        except (mujoco.FatalError, FloatingPointError):  # real simulation failures only: our bugs propagate
             unstable = True
-        warnings = int(self.data.warning.number.sum())
+        d = self.data
+        unstable = unstable or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+        if not unstable:
+            # Observations, rewards, the next goal and the inertia floor read the state the step ended in:
+            # MuJoCo's position and velocity stages are otherwise one physics step stale after mj_step2.
+            # (mj_step1 recomputes both: the simulation itself is unchanged.)
+            mujoco.mj_fwdPosition(self.model, d)
+            mujoco.mj_fwdVelocity(self.model, d)
+        self.arm.record_contact_force()  # the step's last physics step
+        warnings = int(d.warning.number.sum())
         unstable = unstable or self.arm.unstable or warnings > self._warnings
-        unstable = unstable or not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
         self._warnings = warnings
         self.elapsed_steps += 1
+        self._last_ee_wrench = self._measure_wrench()  # fresh, also on a diverged step
         if unstable:
-            terms: dict[str, float] = {}
-            reward = 0.0
+            terms: dict[str, float] = {"diverged": self.divergence_penalty()}
         else:
+            self._inertia_scale = self._own_inertia_diagonal()
             terms = self._reward_terms()
-            reward = float(sum(terms.values()))
+        reward = float(sum(terms.values()))
         obs = self._observation() if not unstable else np.zeros(self.observation_space.shape, np.float32)
         return obs, reward, unstable, False, self._info(terms, unstable)
 
     def _goal(self, unit: np.ndarray):
-        """The next virtual-trajectory goal: the scaled increment, kept within the offset bound of the measured pose."""
+        """The next virtual-trajectory goal: the scaled increment from where the trajectory is (the arm then
+        keeps it within the spring bound of the measured pose)."""
         start = self.arm.next_segment_start()
-        d = self.data
         if self.space_name == "cartesian":
             scale_p, scale_r = self.trajectory_scale
-            max_p, max_r = self.max_virtual_offset
-            position = d.site_xpos[self.arm.site_id]
-            rotation = d.site_xmat[self.arm.site_id].reshape(3, 3)
-            goal_p = _clamp_ball(start.position + scale_p * unit[:3], position, max_p)
-            goal_r = _clamp_rotation(so3_exp(scale_r * unit[3:]) @ start.rotation, rotation, max_r)
-            return goal_p, goal_r
-        q = d.qpos[self.arm.qpos_ids]
-        goal_q = start.position + self.joint_trajectory_scale * unit
-        return np.clip(goal_q, q - self.max_virtual_offset[1], q + self.max_virtual_offset[1])
+            return start.position + scale_p * unit[:3], so3_exp(scale_r * unit[3:]) @ start.rotation
+        return start.position + self.joint_trajectory_scale * unit
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -343,9 +447,6 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         position, rotation = self._ee_pose()
         twist = np.zeros(6)
         mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, arm.site_id, twist, 0)
-        self._last_ee_wrench = (
-            self._ft_report.measure(position) if self._ft_report is not arm.feedback else arm.wrench_feedback
-        )
         target = arm.target
         if self.space_name == "cartesian":
             offset = np.concatenate((target.position - position, so3_log(target.rotation @ rotation.T)))
@@ -361,10 +462,16 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
             self._last_ee_wrench / WRENCH_SCALE,
             offset,
             joint,
-            self.layout.normalised_gains(self.gains_in_force()),
+            self.layout.normalised_gains(self.gains_in_force(), self._inertia_scale),
             self._task_observation(),
         )
         return np.concatenate(parts).astype(np.float32)
+
+    @property
+    def inertia_scale(self) -> np.ndarray:
+        """What ``gain_bounds["M"]`` are multiples of now: diag Lambda (6,) kg and kg·m², or diag M(q) (n,) kg·m²,
+        at the state the last step (or reset) ended in; the next action's M* ratio multiplies it."""
+        return self._inertia_scale.copy()
 
     def gains_in_force(self) -> dict[str, np.ndarray]:
         """Per-axis K*, zeta and M* the arm uses now (M* may have been raised to the inertia floor)."""
@@ -378,8 +485,9 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         info: dict[str, Any] = {
             "ee_pos": position,
             "ee_quat": _quat_wxyz(rotation),
-            "ee_wrench": np.array(getattr(self, "_last_ee_wrench", np.zeros(6))),
+            "ee_wrench": np.array(self._last_ee_wrench),
             "contact_wrench": self._truth.measure(position),
+            "peak_contact_force": float(arm.peak_contact_force),
             "K": np.diag(gains.stiffness).copy(),  # in force: M* may be raised to the inertia floor
             "B": np.diag(gains.damping).copy(),
             "M": np.diag(gains.inertia).copy(),

@@ -78,7 +78,7 @@ the environment exactly as it was.
 | 6   | current K*, unit coordinates of its bounds (saturates at ±1)        | -    |
 | 7   | current zeta, unit coordinates of its bounds                        | -    |
 | 8   | current M*, unit coordinates of its bounds                          | -    |
-| 9   | time fraction ``t / horizon``                                       | -    |
+| 9   | time fraction ``t / horizon`` (horizon: the time limit by default)   | -    |
 | 10  | surface position estimate (true position plus the episode's error)  | m    |
 
 The force reading gets Gaussian noise if ``force_noise`` > 0; the law's
@@ -100,6 +100,12 @@ A weighted sum of named terms. Each weighted term is in ``info`` as
   exceeded ``force_limit`` at any substep (or the simulation went unstable).
 * ``action_rate`` (``action_rate_cost_weight``, 0.05): minus the mean
   squared change of the clipped action since the previous step.
+* ``diverged``: 0, except on a step where the simulation diverges: then it
+  makes that step's reward ``worst_step_reward() * (T - t + 1)``, the worst a
+  stable step can earn (``-(progress + over_limit + 4 action_rate weights)``,
+  -10.7 by default) for that step and each one it cuts off (``T`` the time
+  limit, ``t`` the step's index from 1), so diverging never pays better than
+  going on.
 
 ## Starting State
 
@@ -111,8 +117,9 @@ N(0, surface_noise). ``reset(options=...)`` accepts ``surface_position`` and
 ## Episode End
 
 * Truncation: the time limit, ``max_episode_steps=60`` at registration (3 s
-  at 20 Hz), reported as ``truncated``, never ``terminated``. If you change
-  ``control_freq``, pass a matching ``max_episode_steps`` (and ``horizon``).
+  at 20 Hz), reported as ``truncated``, never ``terminated``. The env reads
+  the limit ``gym.make`` applied (registered or given as ``max_episode_steps``)
+  for its time observation and the divergence penalty.
 * Termination: the contact force exceeds ``force_limit``
   (``terminate_on_force_limit``, default True: a safety stop, as on a real
   robot), or the simulation diverges: the state goes non-finite or beyond
@@ -121,15 +128,18 @@ N(0, surface_noise). ``reset(options=...)`` accepts ``surface_position`` and
   ``over_limit`` penalty, and does not raise; if even that state is not finite,
   the observation is zeros, so no learner ever stores NaN).
 
-``info["is_success"]``: the force has stayed inside the band continuously for
-``hold_time`` seconds, and never exceeded the limit. It latches; the episode
-goes on until the time limit.
+Success is ``info["is_success"]`` at the episode's last step: the force has
+stayed inside the band continuously for ``hold_time`` seconds at some point,
+and never exceeded the limit. The hold is a one-shot event, so it latches;
+the episode goes on until the time limit.
 
 ## Info
 
 ``q``, ``qd``, ``K``, ``B``, ``M`` (the diagonals in force) and ``tau_cmd``
 (the last physics step's command), each of shape (1,); ``contact_force`` (N,
-end of step), ``contact_force_max`` (N, over the step),
+end of step), ``contact_force_max`` and ``peak_contact_force`` (the same: N,
+the peak over the step's physics steps; ``peak_contact_force`` is the key
+every task shares, and the env attribute ``force_limit`` its limit),
 ``virtual_position`` (m, q* at the last substep), ``surface_position`` (the
 true one, m), ``hold_time`` (s continuously in band), ``is_success``,
 ``sim_unstable``, and every ``reward/<name>`` (not at reset). The arm
@@ -152,7 +162,7 @@ part of the contact wrench.
 |                          |                                           | or halves (``GainRateLimit``)         |
 | control_freq             | 20.0                                      | policy rate, Hz                       |
 | physics_freq             | 500.0                                     | law rate, Hz; a multiple of the above |
-| horizon                  | 3.0                                       | time-observation scale, s             |
+| horizon                  | None: the time limit (3 s as registered)  | time-observation scale, s             |
 | max_increment            | 0.02                                      | goal increment at action 1, m/step    |
 | surface_range            | (0.08, 0.12)                              | surface position, m                   |
 | surface_noise            | 0.01                                      | std of the estimate's error, m        |
@@ -183,7 +193,8 @@ env step in ``env.unwrapped.substeps`` (:class:`PhysicsSample`).
 
 ## Version History
 
-* v0: initial version.
+* v0: initial version. Revised in place (issue 10): ``peak_contact_force``;
+  ``horizon`` defaults to the time limit; the ``diverged`` reward term.
 """
 
 from __future__ import annotations
@@ -277,7 +288,7 @@ class UnitMassEnv(gym.Env):
         gain_rate_limit: Mapping[str, Any] | None = None,
         control_freq: float = 20.0,
         physics_freq: float = 500.0,
-        horizon: float = 3.0,
+        horizon: float | None = None,
         max_increment: float = 0.02,
         surface_range: tuple[float, float] = (0.08, 0.12),
         surface_noise: float = 0.01,
@@ -310,7 +321,8 @@ class UnitMassEnv(gym.Env):
         self.n_substeps = round(ratio)
         self.dt = 1.0 / self.physics_freq
         self.control_period = self.n_substeps * self.dt
-        self.horizon = _positive("horizon", horizon)
+        self.horizon = None if horizon is None else _positive("horizon", horizon)
+        self._episode_steps: int | None = None
         self.max_increment = _positive("max_increment", max_increment)
         self.surface_range = _interval("surface_range", surface_range, positive=True)
         self.surface_noise = _non_negative("surface_noise", surface_noise)
@@ -369,6 +381,7 @@ class UnitMassEnv(gym.Env):
         self._failed = False
         self._unstable = False
         self._tau_cmd = np.zeros(1)
+        self._steps = 0
         self._force = self._wall_force(q0, 0.0)
         self._force_reading = self._force
         self._force_max = self._force
@@ -397,7 +410,7 @@ class UnitMassEnv(gym.Env):
                 self._goal,
                 self._goal_velocity,
                 *gains,
-                self._time / self.horizon,
+                self._time / self.time_horizon,
                 self._surface_estimate,
             ],
             dtype=np.float32,
@@ -414,12 +427,37 @@ class UnitMassEnv(gym.Env):
             "tau_cmd": self._tau_cmd.copy(),
             "contact_force": self._force,
             "contact_force_max": self._force_max,
+            "peak_contact_force": self._force_max,
             "virtual_position": float(self._target.position[0]),
             "surface_position": self._surface,
             "hold_time": self._hold,
             "is_success": self._held and not self._failed,
             "sim_unstable": self._unstable,
         }
+
+    # -- episode length -------------------------------------------------------------------------
+    default_episode_steps: ClassVar[int] = 60
+
+    @property
+    def episode_steps(self) -> int:
+        """T, the time limit in policy steps (``gym.make``'s ``max_episode_steps``; 60 if unknown)."""
+        return self._episode_steps or self.default_episode_steps
+
+    def set_episode_steps(self, steps: int | None) -> None:
+        """Set :attr:`episode_steps` (None: the default 60); called by ``EpisodeLength`` at ``gym.make``."""
+        if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1):
+            raise ValueError(f"episode steps must be a positive integer or None, got {steps!r}")
+        self._episode_steps = None if steps is None else int(steps)
+
+    @property
+    def time_horizon(self) -> float:
+        """The time observation's scale, s: ``horizon`` if given, else the time limit ``T / control_freq``."""
+        return self.horizon if self.horizon is not None else self.episode_steps / self.control_freq
+
+    def worst_step_reward(self) -> float:
+        """A lower bound on a stable step's reward: ``-(progress + over_limit + 4 action_rate)`` weights."""
+        w = self.reward_weights
+        return -(w["progress"] + w["over_limit"] + 4.0 * w["action_rate"])
 
     # -- Gymnasium API --------------------------------------------------------------------------
     def reset(
@@ -540,7 +578,12 @@ class UnitMassEnv(gym.Env):
             "action_rate": -float(np.mean((unit - self._prev_action) ** 2)),
         }
         self._prev_action = unit
+        self._steps += 1
         terms = {name: self.reward_weights[name] * float(value) for name, value in raw_terms.items()}
+        terms["diverged"] = 0.0
+        if unstable:  # the step pays the worst stable rate for itself and each step it cuts off
+            remaining = max(1, self.episode_steps - self._steps + 1)
+            terms["diverged"] = self.worst_step_reward() * remaining - sum(terms.values())
         reward = sum(terms.values())  # in the order of info's reward/<name> keys
         info = self._info()
         info.update({f"reward/{name}": value for name, value in terms.items()})

@@ -58,7 +58,7 @@ task's 12 entries:
 | 3 | nearest unwiped marker minus the end effector (zeros once all are wiped) | m |
 | 3 | centroid of the unwiped markers minus the end effector (zeros once all are wiped) | m |
 | 1 | fraction wiped | 1 |
-| 1 | episode time fraction | 1 |
+| 1 | episode time fraction (steps / the time limit's ``max_episode_steps``) | 1 |
 
 The normal force is ``-wrench[2]``: pressing down gives a positive value.
 
@@ -78,7 +78,9 @@ norm of that contact force.
 - ``collision``: -1 when an arm link, not the tool, touches anything.
 
 The caps keep an impact or a chattering contact (hundreds of N for a step)
-from swamping a return: a step costs at most 7.
+from swamping a return: a stable step costs at most 7
+(:meth:`WipeEnv.worst_step_reward`). A step on which the simulation diverges
+earns -7 for itself and for every step it cuts off (``info["reward/diverged"]``).
 
 ## Episode end
 Truncated after 200 steps (10 s) by the registration's time limit. robosuite's
@@ -89,8 +91,9 @@ settle the force and cover the trail, and an episode costs 2.5 times less
 than at 500 steps. Episodes are terminated only if the simulation diverges
 (``info["sim_unstable"]``). Success does not end the episode: after the last
 marker, ``reach`` pays its maximum and the force terms still apply.
-``is_success`` means every marker is wiped (robosuite's ``_check_success``),
-or at least ``success_fraction`` of them.
+Success is ``info["is_success"]`` at the episode's last step: every marker is
+wiped (robosuite's ``_check_success``), or at least ``success_fraction`` of
+them (wiped markers stay wiped, so it cannot be lost; False on a diverged step).
 
 ``info`` also carries:
 - ``wiped_count`` and ``wiped_fraction``;
@@ -101,7 +104,9 @@ or at least ``success_fraction`` of them.
   RMSE to the steps in contact;
 - ``force_band_error``: the distance of ``F_n`` outside the band, N;
 - ``table_height``: the table's offset this episode, m;
-- ``arm_collision``.
+- ``arm_collision``;
+- ``peak_contact_force``: the peak over the step's physics steps of ``|F|``, N
+  (the env attribute ``force_limit`` is the limit it is held against).
 
 ## Arguments
 Those of :class:`~impedance_gym.envs.robosuite_env.RobosuiteImpedanceEnv`,
@@ -111,11 +116,22 @@ plus:
 - ``force_limit``: N, default 40;
 - ``success_fraction``: default 1.0.
 
+``gain_bounds["M"]`` are multiples of the arm's own inertia per axis (default
+0.75 to 4: above the 0.6 floor, so the inertia action acts in contact);
+``fixed_gains["M"]`` is in kg and kg·m². ``max_spring_wrench`` defaults to
+(40 N, 4 N·m) per axis: the spring alone never commands more than the force
+limit on an axis.
+
 Any single-arm robosuite robot can be used. The task is tuned and tested on
 the Panda.
 
 ## Version history
-* v0: initial release.
+* v0: initial release. Revised in place (nothing depended on it yet, issue 10):
+  the virtual target's fixed offset bound became the spring-wrench bound
+  ``max_spring_wrench``; fluid drag off; M* action relative to the arm's
+  inertia (``gain_bounds["M"]`` are ratios); ``peak_contact_force`` and the
+  ``force_limit`` attribute; the episode length read from the time limit; a
+  divergence penalty; only real simulation failures are ``sim_unstable``.
 """
 
 from __future__ import annotations
@@ -147,6 +163,7 @@ class WipeEnv(RobosuiteImpedanceEnv):
         "task_config": {**DEFAULT_WIPE_CONFIG, "early_terminations": False},
     }
     gripper_action = None  # the wiping tool has no actuated dof
+    default_episode_steps = EPISODE_STEPS
 
     # -- task hooks ------------------------------------------------------------------------------
     def _configure_task(
@@ -250,7 +267,7 @@ class WipeEnv(RobosuiteImpedanceEnv):
                 nearest,
                 centroid,
                 [self.wiped.mean()],
-                [self.elapsed_steps / EPISODE_STEPS],
+                [self.elapsed_steps / self.episode_steps],
             )
         )
 
@@ -276,6 +293,10 @@ class WipeEnv(RobosuiteImpedanceEnv):
             "excess_force": -WEIGHTS["excess_force"] * min(max(0.0, magnitude - self.force_limit), PENALTY_CAP),
             "collision": -WEIGHTS["collision"] * float(self._arm_collision()),
         }
+
+    def worst_step_reward(self) -> float:
+        """-7: both force terms at their 100 N cap and a collision (the other terms are >= 0)."""
+        return -(WEIGHTS["force_tracking"] + WEIGHTS["excess_force"]) * PENALTY_CAP - WEIGHTS["collision"]
 
     def _is_success(self) -> bool:
         return self._sync_wiped() >= self.success_fraction * self.num_markers - 1e-9

@@ -140,7 +140,9 @@ def test_scripted_policy_opens_the_door_within_40_steps_in_other_seeds(env, seed
 
 
 def test_pulling_on_past_the_stop_costs_force_only_with_stiff_gains():
-    """A straight pull ignores the arc and the hinge stop: stiff gains make contact force of it, soft ones comply."""
+    """A straight pull ignores the arc and the hinge stop: an unbounded stiff spring makes contact force of it,
+    a soft one bounded at 5 N complies. (Before issue 10 a fixed 5 cm virtual-target bound did the bounding,
+    at any K*: a soft spring without a bound lets the target run away and pulls as hard as the bound allows.)"""
 
     def straight_pull(environment):
         door = environment.unwrapped
@@ -152,12 +154,14 @@ def test_pulling_on_past_the_stop_costs_force_only_with_stiff_gains():
         return action
 
     penalties = {}
-    for stiffness in (100.0, 2000.0):
-        environment = gym.make(ENV_ID, gains="fixed", fixed_gains={"K": [stiffness] * 3 + [50.0] * 3})
+    for stiffness, bound in ((100.0, (5.0, 4.0)), (2000.0, None)):
+        environment = gym.make(
+            ENV_ID, gains="fixed", fixed_gains={"K": [stiffness] * 3 + [50.0] * 3}, max_spring_wrench=bound
+        )
         environment.unwrapped.pull_direction = None
         _, _, infos = run_scripted(environment, 0, 80, straight_pull)
-        assert infos[-1]["hinge_angle"] > 0.39  # at the stop
+        assert max(info["hinge_angle"] for info in infos) > 0.39  # at the stop
         penalties[stiffness] = sum(info["reward/contact_force"] for info in infos)
         environment.close()
-    assert penalties[100.0] > -2.0  # measured -0.7
-    assert penalties[2000.0] < -10.0  # measured about -28
+    assert penalties[100.0] > -2.0
+    assert penalties[2000.0] < -10.0  # measured -20.3

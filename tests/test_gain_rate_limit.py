@@ -205,8 +205,9 @@ def test_documented_defaults_and_panda_row_match_the_code():
 
     text = DOC.read_text()
     assert defaults_table() in text
-    assert decay_table() in text
-    panda_row = robot_table([measure_inertia("Panda")]).splitlines()[2]
+    panda = measure_inertia("Panda")
+    assert decay_table(panda) in text
+    panda_row = robot_table([panda]).splitlines()[2]
     assert panda_row in text
     (factor,) = {math.exp(DEFAULT_GAIN_RATE_LIMIT[key]) for key in ("K", "M")}  # one factor for both
     assert factor == pytest.approx(2.0)

@@ -250,7 +250,8 @@ def test_stiff_gains_press_far_harder_than_compliant_ones(fixed_env):
             trace.append(info["contact_force"])
         return np.array(trace), info["is_success"]
 
-    stiff = PegInHoleEnv(gains="fixed", fixed_gains=STIFF)
+    # No spring bound: position-control-like gains, as the spec's figures (the default bound caps 40 N per axis).
+    stiff = PegInHoleEnv(gains="fixed", fixed_gains=STIFF, max_spring_wrench=None)
     stiff_forces, stiff_success = forces(stiff)
     stiff.close()
     compliant_forces, compliant_success = forces(fixed_env)

@@ -297,14 +297,14 @@ def test_divergent_gains_end_the_episode_as_sim_unstable_without_raising():
 def test_reward_is_exactly_the_sum_of_its_named_terms(mode):
     env = make(gains=mode, surface_range=(0.02, 0.04))  # a near wall: random actions also hit it too hard
     env.reset(seed=3)
-    names = ("force", "progress", "over_limit", "action_rate")
-    seen = dict.fromkeys(names, False)
+    names = ("force", "progress", "over_limit", "action_rate", "diverged")
+    seen = dict.fromkeys(names[:-1], False)  # "diverged" only acts on a diverged step (test_divergence_penalty)
     for action in random_actions(300, ACTION_SIZE[mode], seed=4):
         _, reward, terminated, truncated, info = env.step(action)
         terms = [info[f"reward/{name}"] for name in names]
         assert reward == sum(terms)  # exact, in info's order
         assert [k for k in info if k.startswith("reward/")] == [f"reward/{n}" for n in names]
-        for name, value in zip(names, terms, strict=True):
+        for name, value in zip(names[:-1], terms, strict=False):
             seen[name] |= value != 0.0
         if terminated or truncated:
             env.reset()
