@@ -261,3 +261,139 @@ def run_env_bench(steps: int = 100, rounds: int = 5, ids: list[str] | None = Non
     )
     print(table)
     return table
+
+
+# -- soak (``--fuzz N``) ------------------------------------------------------------------------
+
+FUZZ_ACTION_KINDS = ("uniform", "bang_bang", "extreme", "zero", "float32_beyond")
+"""How each fuzzed action is drawn: uniform in [-1, 1]; each entry -1 or 1; uniform in [-1e9, 1e9] (clipped by the
+env); zeros; float32 uniform in [-1.5, 1.5]."""
+
+
+@dataclasses.dataclass
+class FuzzCounts:
+    """What a soak of one id counted (all over every gains mode and space it ran).
+
+    Attributes:
+        steps: env steps taken. episodes: episodes started (resets). crashes: exceptions raised by ``reset`` or
+        ``step`` (the env is rebuilt after one). non_finite_obs: steps whose observation (or reward) was not finite
+        without ``info["sim_unstable"]``. unstable_episodes: episodes that ended ``sim_unstable``.
+        errors: the first few crash messages.
+    """
+
+    steps: int = 0
+    episodes: int = 0
+    crashes: int = 0
+    non_finite_obs: int = 0
+    unstable_episodes: int = 0
+    errors: list[str] = dataclasses.field(default_factory=list)
+
+
+def fuzz_configs(env_id: str) -> list[dict[str, str]]:
+    """gym.make kwargs the soak cycles through: every gains mode, and for the arm envs both spaces."""
+    from .envs.action_space import GAINS_MODES
+
+    if env_id == "impedance_gym/UnitMass-v0":
+        return [{"gains": mode} for mode in GAINS_MODES]
+    return [{"gains": mode, "space": space} for space in ("cartesian", "joint") for mode in GAINS_MODES]
+
+
+def fuzz_action(rng: np.random.Generator, size: int) -> np.ndarray:
+    """One action of a random :data:`FUZZ_ACTION_KINDS` kind (finite: the envs reject NaN by contract)."""
+    kind = FUZZ_ACTION_KINDS[rng.integers(len(FUZZ_ACTION_KINDS))]
+    if kind == "uniform":
+        return rng.uniform(-1.0, 1.0, size)
+    if kind == "bang_bang":
+        return rng.choice([-1.0, 1.0], size)
+    if kind == "extreme":
+        return rng.uniform(-1e9, 1e9, size)
+    if kind == "zero":
+        return np.zeros(size)
+    return rng.uniform(-1.5, 1.5, size).astype(np.float32)
+
+
+def fuzz_env(
+    env_id: str,
+    kwargs: dict[str, str],
+    steps: int,
+    rng: np.random.Generator,
+    counts: FuzzCounts,
+    reset_probability: float = 0.005,
+) -> None:
+    """``steps`` fuzzed steps of ``gym.make(env_id, **kwargs)`` into ``counts``, resetting on episode end and at
+    random (``reset_probability`` per step, with a random seed half of the time)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, **kwargs)
+    size = int(env.action_space.shape[0])
+    need_reset = True
+    try:
+        taken = 0
+        while taken < steps:
+            try:
+                if need_reset or rng.random() < reset_probability:
+                    env.reset(seed=int(rng.integers(2**31)) if rng.random() < 0.5 else None)
+                    counts.episodes += 1
+                    need_reset = False
+                obs, reward, terminated, truncated, info = env.step(fuzz_action(rng, size))
+            except Exception as error:  # a crash is what the soak counts; the env is rebuilt
+                counts.crashes += 1
+                if len(counts.errors) < 5:
+                    counts.errors.append(f"{kwargs}: {type(error).__name__}: {error}")
+                env.close()
+                env = gym.make(env_id, **kwargs)
+                need_reset = True
+                taken += 1
+                counts.steps += 1
+                continue
+            taken += 1
+            counts.steps += 1
+            unstable = bool(info.get("sim_unstable", False))
+            if not unstable and not (np.isfinite(obs).all() and np.isfinite(reward)):
+                counts.non_finite_obs += 1
+            if unstable:
+                counts.unstable_episodes += 1
+            need_reset = terminated or truncated
+    finally:
+        env.close()
+
+
+def run_fuzz(
+    steps: int, ids: list[str] | None = None, chunk: int = 1000, seed: int = 0, progress: bool = True
+) -> dict[str, FuzzCounts]:
+    """Soak every id (or ``ids``) for ``steps`` fuzzed steps each, round-robin in chunks of ``chunk`` steps, each
+    chunk in the next of :func:`fuzz_configs` (a fresh env); prints the running counts after each round."""
+    from .envs import ENVIRONMENTS, register_envs
+
+    register_envs()
+    ids = ids or [row.id for row in ENVIRONMENTS]
+    rng = np.random.default_rng(seed)
+    counts = {env_id: FuzzCounts() for env_id in ids}
+    start = time.perf_counter()
+    round_index = 0
+    while any(counts[env_id].steps < steps for env_id in ids):
+        for env_id in ids:
+            left = steps - counts[env_id].steps
+            if left <= 0:
+                continue
+            configs = fuzz_configs(env_id)
+            fuzz_env(env_id, configs[round_index % len(configs)], min(chunk, left), rng, counts[env_id])
+        round_index += 1
+        if progress:
+            print(f"[{time.perf_counter() - start:.0f} s, round {round_index}]", flush=True)
+            print(format_fuzz_table(counts), flush=True)
+    return counts
+
+
+def format_fuzz_table(counts: dict[str, FuzzCounts]) -> str:
+    """The table printed by ``impedance-gym bench --fuzz N``."""
+    lines = [
+        "| environment | steps | episodes | crashes | non-finite obs without sim_unstable | sim_unstable episodes |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for env_id, c in counts.items():
+        lines.append(
+            f"| {env_id} | {c.steps} | {c.episodes} | {c.crashes} | {c.non_finite_obs} | {c.unstable_episodes} |"
+        )
+    errors = [f"{env_id}: {e}" for env_id, c in counts.items() for e in c.errors]
+    return "\n".join(lines + (["", *errors] if errors else []))

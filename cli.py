@@ -36,8 +36,15 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from .bench import run_controller_bench, run_env_bench
+    from .bench import format_fuzz_table, run_controller_bench, run_env_bench, run_fuzz
 
+    if args.fuzz is not None:
+        counts = run_fuzz(args.fuzz, ids=args.ids, chunk=args.chunk, seed=args.seed, progress=args.progress)
+        print(f"Soak: {args.fuzz} fuzzed steps per id (random, bang-bang, extreme and zero actions, every gains mode "
+              f"and space, random resets), seed {args.seed}:")  # fmt: skip
+        print(format_fuzz_table(counts))
+        bad = sum(c.crashes + c.non_finite_obs for c in counts.values())
+        return 1 if bad else 0
     everything = not (args.controller or args.envs)
     if args.controller or everything:
         run_controller_bench(repeats=args.repeats, batches=args.batches)
@@ -228,6 +235,16 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--ids", nargs="+", metavar="ID", help="only these env ids (default: all registered)")
     bench.add_argument("--repeats", type=int, default=200, help="calls per timed batch (default: %(default)s)")
     bench.add_argument("--batches", type=int, default=20, help="timed batches; the median is reported")
+    bench.add_argument(
+        "--fuzz",
+        type=int,
+        metavar="N",
+        help="soak instead: N random/extreme-action steps per id in every gains mode and space, with resets; "
+        "counts crashes, non-finite observations and sim_unstable episodes (exit 1 on a crash or NaN)",
+    )
+    bench.add_argument("--chunk", type=int, default=1000, help="fuzz: steps per env build (default: %(default)s)")
+    bench.add_argument("--seed", type=int, default=0, help="fuzz: seed (default: %(default)s)")
+    bench.add_argument("--progress", action="store_true", help="fuzz: print the running counts after each round")
     bench.set_defaults(handler=_bench)
 
     from .train.command import DESCRIPTION as TRAIN_DESCRIPTION

@@ -95,9 +95,16 @@ def _copy_rng(rng: np.random.Generator) -> dict[str, Any]:
     return copy.deepcopy(rng.bit_generator.state)
 
 
+def time_limit(env: gym.Env) -> gym.wrappers.TimeLimit:
+    """The TimeLimit wrapper in ``env``'s stack (the ids' EpisodeLength wrapper sits outside it)."""
+    while not isinstance(env, gym.wrappers.TimeLimit):
+        env = env.env
+    return env
+
+
 def snapshot(env: gym.Env) -> dict[str, Any]:
     base = env.unwrapped
-    common = {"time_limit": env._elapsed_steps, "np_random": _copy_rng(base.np_random)}
+    common = {"time_limit": time_limit(env)._elapsed_steps, "np_random": _copy_rng(base.np_random)}
     if not hasattr(base, "sim_env"):  # UnitMass: pure Python state, copy all of it
         attributes = {key: value for key, value in vars(base).items() if key not in ("_np_random", "spec")}
         return {**common, "attributes": copy.deepcopy(attributes)}
@@ -374,3 +381,16 @@ def test_huge_wrench_divergence_is_flagged_and_recovered():
         assert np.isfinite(obs).all() and not info["sim_unstable"]
         obs, _, terminated, _, info = env.step(np.zeros(env.action_space.shape))
         assert np.isfinite(obs).all() and not terminated and not info["sim_unstable"], f"{env_id}: not recovered"
+
+
+@pytest.mark.slow
+def test_soak_of_every_id_has_no_crash_and_no_silent_nan():
+    """``impedance-gym bench --fuzz N``, short: random, bang-bang, extreme and zero actions in every gains mode and
+    space of every id, with resets. No crash, no non-finite observation or reward without ``sim_unstable``, and
+    (actions alone, no external wrench) no divergence either."""
+    from impedance_gym.bench import run_fuzz
+
+    counts = run_fuzz(160, chunk=20, seed=1, progress=False)
+    for env_id, c in counts.items():
+        assert c.steps == 160 and c.episodes >= 8, (env_id, c)  # eight configs of 20 steps (UnitMass: four)
+        assert c.crashes == 0 and c.non_finite_obs == 0 and c.unstable_episodes == 0, (env_id, c)
