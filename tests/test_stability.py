@@ -70,3 +70,24 @@ def test_light_inertia_chatters_on_a_stiff_contact_and_the_floor_stops_it():
     assert np.diag(arm.gains.inertia)[2] > 20.0  # the floor raised M*
     assert steady.std() < 0.5 and steady.mean() == pytest.approx(-24.2, abs=1.5)
     assert chatter.std() > 10 * steady.std() + 2.0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_relative_inertia_meets_the_floor_exactly_above_floor_times_coupling(seed):
+    """docs/stability.md: M* = r diag(Lambda) satisfies M* >= 0.6 Lambda (matrix sense) iff r >= 0.6 c, with
+    c = lambda_max(D^-1/2 Lambda D^-1/2) (gain_limits.coupling); below that the floor raises it to exactly 0.6 c."""
+    from impedance_gym.envs.gain_limits import coupling
+
+    rng = np.random.default_rng(seed)
+    lam = random_spd(3, rng, 5.0, 60.0)
+    c = coupling(lam)
+    assert 1.0 <= c <= 3.0
+    diagonal = np.diag(lam)
+    for r in (0.6 * c * 1.01, 0.6 * c * 0.9, 0.75):
+        gains = ImpedanceGains.from_diagonal(np.full(3, 300.0), 0.7, r * diagonal)
+        floored = apply_inertia_floor(gains, lam, 0.6)
+        if r >= 0.6 * c:
+            assert floored is gains
+        else:
+            np.testing.assert_allclose(floored.inertia, 0.6 * c * np.diag(diagonal), rtol=1e-9)
+            assert force_amplification(floored.inertia, lam) == pytest.approx(1 / 0.6, rel=1e-9)
