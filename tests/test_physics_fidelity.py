@@ -263,16 +263,19 @@ def test_a_value_error_in_our_code_propagates(env_id):
 
 
 def _diverge(env, action_rng, prefix: int):
-    """``prefix`` random steps, then a 1e9 N push until the episode diverges: (rewards, last info, steps)."""
-    rewards = []
+    """``prefix`` (>= 1) random steps, then a 1e9 N push until the episode diverges: (rewards, the diverged
+    step's info, the info of the step before it)."""
+    rewards, previous = [], None
     for _ in range(prefix):
-        rewards.append(env.step(action_rng.uniform(-1, 1, env.action_space.shape))[1])
+        _, reward, _, _, previous = env.step(action_rng.uniform(-1, 1, env.action_space.shape))
+        rewards.append(reward)
     env.unwrapped.set_external_wrench(np.array([1e9, 0.0, 0.0, 0.0, 0.0, 0.0]))
     for _ in range(5):
         _, reward, terminated, _, info = env.step(np.zeros(env.action_space.shape))
         rewards.append(reward)
         if terminated:
-            return rewards, info
+            return rewards, info, previous
+        previous = info
     raise AssertionError("a 1e9 N push did not diverge")
 
 
@@ -280,9 +283,11 @@ def _diverge(env, action_rng, prefix: int):
 def test_ee_wrench_is_fresh_on_a_diverged_step(env_id):
     env = gym.make(env_id)
     env.reset(seed=0)
-    _, info = _diverge(env, np.random.default_rng(0), 2)
+    _, info, previous = _diverge(env, np.random.default_rng(0), 2)
     assert info["sim_unstable"] and not info["is_success"]
     np.testing.assert_array_equal(info["ee_wrench"], env.unwrapped._measure_wrench())
+    # On main the diverged step's ee_wrench was a copy of the step before's.
+    assert not np.array_equal(info["ee_wrench"], previous["ee_wrench"], equal_nan=True)
     env.close()
 
 
@@ -313,7 +318,7 @@ def test_diverging_never_pays_better_than_going_on(env_id):
                 break
         assert info["sim_unstable"]
     else:
-        rewards, info = _diverge(env, np.random.default_rng(0), prefix)
+        rewards, info, _ = _diverge(env, np.random.default_rng(0), prefix)
     t = len(rewards)
     assert rewards[-1] == pytest.approx(worst * (steps - t + 1), rel=1e-12)
     terms = sum(value for key, value in info.items() if key.startswith("reward/"))
