@@ -220,7 +220,10 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
             mass_scale=mass_scale, model_friction=model_friction, passivity=passivity, tank_capacity=tank_capacity,
             inertia_floor=self.default_inertia_floor if inertia_floor == "default" else inertia_floor,
         )  # fmt: skip
-        if space == "cartesian" and max_spring_wrench != "default":  # joint space needs n: checked after the build
+        default_spring = isinstance(max_spring_wrench, str) and max_spring_wrench == "default"
+        if isinstance(max_spring_wrench, str) and not default_spring:
+            raise ValueError(f"max_spring_wrench must be 'default', None or numbers, got {max_spring_wrench!r}")
+        if space == "cartesian" and not default_spring:  # joint space needs n: checked after the build
             spring_wrench_bound(max_spring_wrench, space, 0)
         self._configure_task(**task_kwargs)  # validates task kwargs before the costly build
         self.render_mode = render_mode
@@ -239,7 +242,7 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         self.arm = ImpedanceArm(self.model, self.data, arm_binding(self.sim_env), config, 1.0 / control_freq)
         self._bind_arm()
         n = self.arm.n
-        if max_spring_wrench == "default":
+        if default_spring:
             max_spring_wrench = (
                 self.default_max_spring_wrench if space == "cartesian" else self.default_max_spring_torque
             )

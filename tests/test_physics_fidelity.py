@@ -108,6 +108,11 @@ def test_bad_spring_bounds_raise_typed_errors():
         gym.make(REACH, max_spring_wrench=(np.inf, 4.0))
     with pytest.raises(ShapeError, match=r"^max_spring_wrench must have shape \(\) or \(7,\), got \(2,\)$"):
         gym.make(REACH, space="joint", max_spring_wrench=(1.0, 2.0))
+    with pytest.raises(ValueError, match=r"^max_spring_wrench must be 'default', None or numbers, got 'big'$"):
+        gym.make(REACH, max_spring_wrench="big")
+    env = gym.make(REACH, max_spring_wrench=np.array([30.0, 30.0, 30.0, 3.0, 3.0, 3.0]))  # an array is fine
+    np.testing.assert_array_equal(env.unwrapped.max_spring_wrench, [30.0] * 3 + [3.0] * 3)
+    env.close()
     env = gym.make(REACH, max_spring_wrench=None)
     assert env.unwrapped.max_spring_wrench is None
     env.close()
