@@ -339,7 +339,7 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
     @property
     def episode_steps(self) -> int:
         """T, the episode length in policy steps: the time limit ``gym.make`` applied (``max_episode_steps``,
-        registered or overridden; set by :class:`~impedance_gym.envs.EpisodeLength`), else
+        registered or overridden; set by :class:`~impedance_gym.envs.episode_length.EpisodeLength`), else
         ``default_episode_steps``. The time-fraction observation and the divergence penalty use it."""
         return self._episode_steps or self.default_episode_steps
 
