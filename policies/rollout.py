@@ -19,7 +19,6 @@ then the norm of the force part of ``contact_wrench``, then ``|contact_force|``.
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -122,15 +121,9 @@ def contact_force(info: Mapping[str, Any]) -> float:
 
 
 def force_limit(env: gym.Env) -> float:
-    """The task's contact-force limit, N: ``env.unwrapped.force_limit``; inf for a task without one.
-
-    Until every env exposes the attribute, a task module's ``FORCE_LIMIT`` constant is read instead.
-    """
-    unwrapped = env.unwrapped
-    if hasattr(unwrapped, "force_limit"):
-        return float(unwrapped.force_limit)
-    module = inspect.getmodule(type(unwrapped))  # transitional: the envs' FORCE_LIMIT constants
-    return float(getattr(module, "FORCE_LIMIT", np.inf))
+    """The task's contact-force limit, N: ``env.unwrapped.force_limit``; inf for a task without one (None)."""
+    limit = env.unwrapped.force_limit
+    return np.inf if limit is None else float(limit)
 
 
 def record_from_infos(
