@@ -1,0 +1,871 @@
+"""``impedance-gym oracle``: can the best gain schedule beat the best fixed gains on a task's scripted trajectory?
+
+Issue #12: before any RL, a contact task must be able to reward varying the
+gains. For one task this runs the task's scripted baseline
+(:func:`~impedance_gym.policies.scripted_policy`) with its trajectory unchanged,
+in a variable gains mode, with three kinds of gains, on the same seeded
+episodes:
+
+1. **best fixed**: a grid over per-axis-group K* (and zeta, and M* in
+   ``variable_full``), held by :class:`~impedance_gym.policies.FixedGainsPolicy`;
+   the grid point with the best selection score on the *selection* episodes wins.
+2. **hand schedule**: the task's :data:`~impedance_gym.policies.schedules.HAND_SCHEDULES` entry.
+3. **optimised schedule**: :class:`~impedance_gym.policies.schedules.PhaseSchedule`
+   parameters (per phase: log K* per axis group, one zeta, log M* per group in
+   ``variable_full``; a contact force loop's gain and target force) searched by
+   optuna's CMA-ES sampler, warm-started at the hand schedule. Each trial runs
+   ``search_episodes`` *search* episodes and scores their mean return; the
+   search stops once it has spent ``search_budget`` env steps. The ``top_k``
+   trials are then re-run on the selection episodes and the best by the
+   selection score wins.
+
+The best schedule is the better of 2 and 3 on the selection episodes. All
+three are then run on the *evaluation* episodes (n = ``episodes``), which no
+choice has seen. Episode i of seed s is reset with ``SEED_STRIDE * s + i``;
+the evaluation, selection and search seeds differ.
+
+Selection score: the task's objective metric (:data:`TASKS`; success on every
+task), better direction first, then the mean return to break ties.
+
+Gap rule (per headline metric): the paired difference ``schedule - fixed``
+over the evaluation episodes (both finite), with a 95 % percentile-bootstrap
+CI. A **gap** is an improvement of at least :data:`GAP_THRESHOLD` (20 %)
+relative to the best fixed gains' mean, in the metric's better direction,
+with the CI of the paired difference excluding 0 on that side. With a fixed
+mean of 0 any significant improvement counts as a gap.
+
+A run directory holds the same files as ``impedance-gym eval`` where they
+apply: ``metrics.csv`` (one row per evaluation episode and configuration),
+``summary.csv`` (:func:`~impedance_gym.eval.statistics.summarize`),
+``results.json``, ``bars.png``, ``report.md``/``report.html``; and the
+oracle's own ``gaps.csv`` (the paired differences and verdicts),
+``grid.csv``, ``search.csv`` (every CMA-ES trial) and ``gains_vs_force.png``
+(the schedules' K* against the observed contact force over one episode).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+import tempfile
+import time
+import warnings
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+
+from ..control.exceptions import ImpedanceGymError
+from ..policies import FixedGainsPolicy, scripted_policy
+from ..policies.schedules import (
+    PhaseGains,
+    PhaseSchedule,
+    ScheduledPolicy,
+    ScheduleParams,
+    axis_groups,
+    hand_schedule,
+)
+from . import plots
+from .compare import SEED_STRIDE
+from .metrics import METRICS, EpisodeRecord, episode_metrics
+from .report import render
+from .statistics import DEFAULT_REPS, bootstrap_mean_ci, json_safe, summarize
+
+GAP_THRESHOLD = 0.2
+"""Smallest relative improvement of the best schedule over the best fixed gains that counts as a gap."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSpec:
+    """What the oracle needs to know about a contact task.
+
+    Attributes:
+        objective: the metric the selection maximises (or minimises), then the return.
+        headline: the metrics that get a gap verdict (the first is the objective).
+        force_ref_range: (low, high) N searched for the contact force loop's target.
+        contact_threshold: observed force (N) that starts the contact phase of a searched schedule.
+    """
+
+    objective: str
+    headline: tuple[str, ...]
+    force_ref_range: tuple[float, float]
+    contact_threshold: float
+
+
+TASKS: Mapping[str, TaskSpec] = {
+    "impedance_gym/UnitMass-v0": TaskSpec("success", ("success", "time_to_success", "peak_force"), (2.0, 25.0), 1.0),
+    "impedance_gym/PegInHole-v0": TaskSpec("success", ("success", "peak_force", "time_to_success"), (3.0, 60.0), 3.0),
+    "impedance_gym/Wipe-v0": TaskSpec("success", ("success", "force_rmse", "peak_force"), (3.0, 40.0), 3.0),
+    "impedance_gym/Door-v0": TaskSpec("success", ("success", "time_to_success", "peak_force"), (3.0, 60.0), 5.0),
+}
+"""The contact tasks the oracle runs on, with their objective and headline metrics."""
+
+
+class OracleError(ImpedanceGymError, ValueError):
+    """Bad oracle input (the message says which)."""
+
+
+class UnknownTaskError(OracleError):
+    """The env id is not one of the oracle's contact tasks."""
+
+
+class OutputDirError(OracleError):
+    """The output directory cannot be created or written."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """The fixed-gain grid: values per axis group (each (group, value) product is one candidate).
+
+    Attributes:
+        K: group -> K* values (N/m; N·m/rad for rotation).
+        damping_ratio: zeta values, applied to every axis.
+        M: group -> M* values (kg), only in ``variable_full`` (empty: the env's fixed M*).
+    """
+
+    K: Mapping[str, tuple[float, ...]]
+    damping_ratio: tuple[float, ...] = (1.0,)
+    M: Mapping[str, tuple[float, ...]] = dataclasses.field(default_factory=dict)
+
+    def points(self) -> list[dict[str, dict[str, float]]]:
+        """Every grid point as ``{"K": {group: value}, "damping_ratio": {"all": value}, "M": {group: value}}``."""
+        k_groups, m_groups = list(self.K), list(self.M)
+        out = []
+        for ks in itertools.product(*(self.K[g] for g in k_groups)):
+            for zeta in self.damping_ratio:
+                for ms in itertools.product(*(self.M[g] for g in m_groups)):
+                    out.append({"K": dict(zip(k_groups, ks, strict=True)), "damping_ratio": {"all": zeta},
+                                "M": dict(zip(m_groups, ms, strict=True))})  # fmt: skip
+        return out
+
+    def size(self) -> int:
+        return len(self.points())
+
+
+def default_grid(env: gym.Env) -> Grid:
+    """The grid used when none is given: 10 K* values log-spaced over the bounds (plus the default 300) and
+    four zeta for UnitMass; 3 x 3 lateral and vertical K* at the default rotational K* for an arm (plus M* for
+    ``variable_full``). The env's default fixed gains are always a grid point."""
+    layout = env.unwrapped.layout
+    full = layout.mode == "variable_full"
+    if layout.gain_dim == 1:
+        low, high = layout.bounds.K[0][0], layout.bounds.K[1][0]
+        ks = tuple(sorted({*np.round(np.geomspace(low, high, 10), 1).tolist(), float(layout.fixed.K[0])}))
+        return Grid(K={"axis": ks}, damping_ratio=(0.5, 1.0, 1.5, 2.0),
+                    M={"axis": (0.1, 1.0, 10.0)} if full else {})  # fmt: skip
+    fixed = layout.fixed.K
+    return Grid(
+        K={"lateral": (150.0, float(fixed[0]), 1500.0), "vertical": (150.0, float(fixed[2]), 1500.0),
+           "rotation": (float(fixed[3]),)},
+        damping_ratio=(float(layout.fixed.damping_ratio[0]),),
+        M={"lateral": (1.0, 5.0), "vertical": (1.0, 5.0)} if full else {},
+    )  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class OracleSettings:
+    """One oracle run.
+
+    Attributes:
+        env_id: one of :data:`TASKS`.
+        gains: the variable gains mode every configuration runs in.
+        episodes: evaluation episodes per configuration (the final figures).
+        select_episodes: selection episodes per candidate (grid points, hand schedule, top CMA-ES trials).
+        search_episodes: search episodes per CMA-ES trial.
+        search_budget: env steps the CMA-ES search may spend (it stops at the first trial past it).
+        top_k: CMA-ES trials re-run on the selection episodes.
+        grid: the fixed-gain grid (None: :func:`default_grid`).
+        objective: the selection metric (None: the task's).
+        env_kwargs: further ``gym.make`` keyword arguments, as (key, value) pairs.
+        seeds: (evaluation, selection, search) seeds.
+        sampler_seed: CMA-ES sampler seed.
+        popsize: CMA-ES population (None: cmaes' default, 4 + 3 ln n).
+        reps: bootstrap resamples.
+    """
+
+    env_id: str
+    gains: str = "variable_kd"
+    episodes: int = 50
+    select_episodes: int = 20
+    search_episodes: int = 10
+    search_budget: int = 30000
+    top_k: int = 3
+    grid: Grid | None = None
+    objective: str | None = None
+    env_kwargs: tuple[tuple[str, Any], ...] = ()
+    seeds: tuple[int, int, int] = (0, 1, 2)
+    sampler_seed: int = 0
+    popsize: int | None = None
+    reps: int = DEFAULT_REPS
+
+    def __post_init__(self) -> None:
+        check_env_id(self.env_id)
+        for name in ("episodes", "select_episodes", "search_episodes", "top_k"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= SEED_STRIDE:
+                raise OracleError(f"{name} must be an integer in [1, {SEED_STRIDE}], got {value!r}")
+        if isinstance(self.search_budget, bool) or not isinstance(self.search_budget, int) or self.search_budget < 0:
+            raise OracleError(f"search_budget must be a non-negative number of env steps, got {self.search_budget!r}")
+        if self.gains not in ("variable_k", "variable_kd", "variable_full"):
+            raise OracleError(f"gains must be variable_k, variable_kd or variable_full, got {self.gains!r}")
+        if len(set(self.seeds)) != 3:
+            raise OracleError(f"evaluation, selection and search seeds must differ, got {list(self.seeds)}")
+        objective = self.objective or TASKS[self.env_id].objective
+        if objective not in METRICS or objective in ("mean_force", "mean_contact_force", "mean_stiffness",
+                                                     "stiffness_std"):  # fmt: skip
+            raise OracleError(f"objective must be a ranked metric of {list(METRICS)}, got {objective!r}")
+
+
+def check_env_id(env_id: str) -> None:
+    """Raises UnknownTaskError: ``"unknown contact task 'x'; the oracle runs on [...]"``."""
+    if env_id not in TASKS:
+        raise UnknownTaskError(f"unknown contact task {env_id!r}; the oracle runs on {sorted(TASKS)}")
+
+
+def check_out_dir(out: Path) -> Path:
+    """Create ``out`` and check it is writable, before anything runs.
+
+    Raises:
+        OutputDirError: ``"cannot write to output directory 'x': <reason>"``.
+    """
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".oracle-write-check"):
+            pass
+    except OSError as error:
+        raise OutputDirError(f"cannot write to output directory {str(out)!r}: {error.strerror or error}") from None
+    return out
+
+
+# -- candidates -----------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Candidate:
+    """A way of setting the gains on the scripted trajectory.
+
+    Attributes:
+        label: its name in tables.
+        kind: ``"fixed"``, ``"hand"`` or ``"optimised"``.
+        fixed: per-axis constants ``{"K", "damping_ratio", "M"}`` (lists, physical units) for ``"fixed"``.
+        schedule: the schedule otherwise.
+    """
+
+    label: str
+    kind: str
+    fixed: Mapping[str, tuple[float, ...]] | None = None
+    schedule: ScheduleParams | None = None
+
+    def describe(self) -> dict[str, Any]:
+        if self.fixed is not None:
+            return {"label": self.label, "kind": self.kind, "fixed": {k: list(v) for k, v in self.fixed.items()}}
+        return {"label": self.label, "kind": self.kind, "schedule": self.schedule.as_dict()}
+
+
+def fixed_candidate(env: gym.Env, point: Mapping[str, Mapping[str, float]], label: str | None = None) -> Candidate:
+    """A fixed-gains candidate from a grid point (group -> value; ``"all"`` for every axis)."""
+    layout = env.unwrapped.layout
+    groups = axis_groups(env)
+    values = {}
+    for key in ("K", "damping_ratio", "M"):
+        vector = np.array(getattr(layout.fixed, key), dtype=np.float64)
+        for group, value in point.get(key, {}).items():
+            vector[groups[group] if group != "all" else slice(None)] = value
+        low, high = getattr(layout.bounds, key)
+        values[key] = tuple(np.clip(vector, low, high).tolist())
+    if label is None:
+        shown = [f"{key}_{group}={value:g}" for key in ("K", "damping_ratio", "M")
+                 for group, value in point.get(key, {}).items()]  # fmt: skip
+        label = "fixed " + " ".join(shown)
+    return Candidate(label, "fixed", fixed=values)
+
+
+def make_policy(candidate: Candidate, env: gym.Env) -> Any:
+    """The policy of a candidate on ``env``: the scripted baseline with constant or scheduled gains."""
+    if candidate.kind == "fixed":
+        decoded = env.unwrapped.layout.variable_gains
+        held = {key: np.array(candidate.fixed[key]) for key in decoded}
+        return FixedGainsPolicy(scripted_policy(env), env.unwrapped.layout, **held)
+    return ScheduledPolicy(env, PhaseSchedule(env, candidate.schedule))
+
+
+# -- the searched schedule family -----------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class SearchSpace:
+    """Unit-cube coordinates of :class:`ScheduleParams` for CMA-ES: names and their decoding.
+
+    Per phase: ln K* of each group within its bounds, one zeta (if decoded), ln M* per group (``variable_full``);
+    then the contact force loop's gain in [0, 1.5] and ln of its target in ``force_ref_range``.
+    """
+
+    groups: tuple[str, ...]
+    k_bounds: Mapping[str, tuple[float, float]]
+    zeta_bounds: tuple[float, float] | None
+    m_bounds: Mapping[str, tuple[float, float]] | None
+    force_ref_range: tuple[float, float]
+    contact_threshold: float
+    max_force_gain: float = 1.5
+
+    @classmethod
+    def for_env(cls, env: gym.Env, task: TaskSpec) -> SearchSpace:
+        layout = env.unwrapped.layout
+        groups = axis_groups(env)
+        first = {name: int(axes[0]) for name, axes in groups.items()}
+
+        def bounds(key: str) -> dict[str, tuple[float, float]]:
+            low, high = getattr(layout.bounds, key)
+            return {name: (float(low[i]), float(high[i])) for name, i in first.items()}
+
+        decoded = layout.variable_gains
+        zeta = None
+        if "damping_ratio" in decoded:
+            low, high = layout.bounds.damping_ratio
+            zeta = (float(low[0]), float(high[0]))
+        return cls(tuple(groups), bounds("K"), zeta, bounds("M") if "M" in decoded else None,
+                   task.force_ref_range, task.contact_threshold)  # fmt: skip
+
+    @property
+    def names(self) -> list[str]:
+        out = []
+        for phase in ("free", "contact"):
+            out += [f"{phase}.K.{g}" for g in self.groups]
+            if self.zeta_bounds is not None:
+                out.append(f"{phase}.zeta")
+            if self.m_bounds is not None:
+                out += [f"{phase}.M.{g}" for g in self.groups]
+        return out + ["force_gain", "force_ref"]
+
+    @staticmethod
+    def _log(u: float, low: float, high: float) -> float:
+        return float(low * (high / low) ** float(np.clip(u, 0.0, 1.0)))
+
+    @staticmethod
+    def _unlog(v: float, low: float, high: float) -> float:
+        return float(np.clip(math.log(v / low) / math.log(high / low), 0.0, 1.0)) if high > low else 0.5
+
+    def decode(self, x: Mapping[str, float]) -> ScheduleParams:
+        """Schedule of unit coordinates ``x`` (name -> [0, 1])."""
+        phases = {}
+        for phase in ("free", "contact"):
+            k = {g: self._log(x[f"{phase}.K.{g}"], *self.k_bounds[g]) for g in self.groups}
+            zeta = {}
+            if self.zeta_bounds is not None:
+                low, high = self.zeta_bounds
+                value = low + (high - low) * float(np.clip(x[f"{phase}.zeta"], 0.0, 1.0))
+                zeta = {g: value for g in self.groups}
+            m = {g: self._log(x[f"{phase}.M.{g}"], *self.m_bounds[g]) for g in self.groups} if self.m_bounds else {}
+            phases[phase] = PhaseGains(K=k, damping_ratio=zeta, M=m)
+        return ScheduleParams(
+            free=phases["free"], contact=phases["contact"], contact_threshold=self.contact_threshold,
+            force_gain=self.max_force_gain * float(np.clip(x["force_gain"], 0.0, 1.0)),
+            force_ref=self._log(x["force_ref"], *self.force_ref_range),
+        )  # fmt: skip
+
+    def encode(self, params: ScheduleParams, fixed: Mapping[str, np.ndarray], groups: Mapping[str, np.ndarray]):
+        """Unit coordinates of ``params`` (a group it leaves out takes the env's ``fixed`` gain); the inverse of
+        :meth:`decode` within the space (a deadband or another contact threshold is not represented)."""
+        x = {}
+        for phase in ("free", "contact"):
+            gains: PhaseGains = getattr(params, phase)
+            for g in self.groups:
+                value = gains.K.get(g, float(fixed["K"][groups[g][0]]))
+                x[f"{phase}.K.{g}"] = self._unlog(value, *self.k_bounds[g])
+            if self.zeta_bounds is not None:
+                low, high = self.zeta_bounds
+                value = float(np.mean([gains.damping_ratio.get(g, float(fixed["damping_ratio"][groups[g][0]]))
+                                       for g in self.groups]))  # fmt: skip
+                x[f"{phase}.zeta"] = float(np.clip((value - low) / (high - low), 0.0, 1.0)) if high > low else 0.5
+            if self.m_bounds is not None:
+                for g in self.groups:
+                    value = gains.M.get(g, float(fixed["M"][groups[g][0]]))
+                    x[f"{phase}.M.{g}"] = self._unlog(value, *self.m_bounds[g])
+        x["force_gain"] = float(np.clip(params.force_gain / self.max_force_gain, 0.0, 1.0))
+        x["force_ref"] = self._unlog(params.force_ref, *self.force_ref_range)
+        return x
+
+
+# -- running --------------------------------------------------------------------------------------------
+
+
+def run_records(policy: Any, env: gym.Env, seed: int, episodes: int) -> list[EpisodeRecord]:
+    """Episodes ``SEED_STRIDE * seed + i``, i < episodes, of ``policy`` on ``env``, as metric records."""
+    # ROLLOUT CALL SITE (the one place the oracle steps an env): today's evaluation loop,
+    # eval.compare.run_configuration_episodes (records built by eval.metrics.record_from_infos).
+    # Switch to the project's single rollout loop here.
+    from .compare import run_configuration_episodes
+
+    return [record for _, _, record in run_configuration_episodes(policy, env, [seed], episodes)]
+
+
+def record_metrics(record: EpisodeRecord) -> dict[str, float]:
+    """Every metric of one episode."""
+    # METRICS CALL SITE: today's eval.metrics.episode_metrics; switch to the metric registry here.
+    return episode_metrics(record)
+
+
+def selection_score(rows: Sequence[Mapping[str, float]], objective: str) -> tuple[float, float]:
+    """(objective mean in its better direction, mean return): compared lexicographically, larger wins.
+    NaN episodes of the objective are dropped (time to success counts successes only); none left gives -inf."""
+    values = np.array([r[objective] for r in rows], dtype=float)
+    finite = values[np.isfinite(values)]
+    sign = 1.0 if METRICS[objective][1] else -1.0
+    first = sign * float(finite.mean()) if finite.size else -math.inf
+    return first, float(np.mean([r["return"] for r in rows]))
+
+
+class _Runner:
+    """Runs candidates on one env and counts the env steps spent, per purpose."""
+
+    def __init__(self, env: gym.Env) -> None:
+        self.env = env
+        self.steps: dict[str, int] = {}
+
+    def run(self, candidate: Candidate, seed: int, episodes: int, purpose: str) -> list[EpisodeRecord]:
+        records = run_records(make_policy(candidate, self.env), self.env, seed, episodes)
+        self.steps[purpose] = self.steps.get(purpose, 0) + sum(r.steps for r in records)
+        return records
+
+
+def search_schedule(
+    runner: _Runner, space: SearchSpace, start: ScheduleParams, settings: OracleSettings, fixed, groups
+) -> tuple[pd.DataFrame, list[ScheduleParams]]:
+    """CMA-ES (optuna's CmaEsSampler, warm-started at ``start``) over ``space``, maximising the mean return on
+    the search episodes until ``settings.search_budget`` env steps are spent. Returns (one row per trial:
+    number, score, steps, the unit coordinates; the schedules of the rows)."""
+    import optuna
+    from optuna.distributions import FloatDistribution
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    x0 = space.encode(start, fixed, groups)
+    with warnings.catch_warnings():  # optuna 5 marks x0 / sigma0 deprecated (still supported): the warm start
+        warnings.simplefilter("ignore", FutureWarning)
+        sampler = optuna.samplers.CmaEsSampler(
+            x0=x0, sigma0=0.25, seed=settings.sampler_seed, popsize=settings.popsize, warn_independent_sampling=False
+        )
+    study = optuna.create_study(direction="maximize", sampler=sampler)
+    study.enqueue_trial(x0)  # the warm start itself is the first trial
+    distributions = {name: FloatDistribution(0.0, 1.0) for name in space.names}
+    rows, schedules = [], []
+    spent = 0
+    while spent < settings.search_budget:
+        trial = study.ask(distributions)
+        x = {name: trial.params[name] for name in space.names}
+        params = space.decode(x)
+        records = runner.run(Candidate(f"trial {trial.number}", "optimised", schedule=params),
+                             settings.seeds[2], settings.search_episodes, "search")  # fmt: skip
+        steps = sum(r.steps for r in records)
+        spent += steps
+        score = float(np.mean([r.rewards.sum() for r in records]))
+        study.tell(trial, score)
+        rows.append({"trial": trial.number, "score": score, "steps": steps, **x})
+        schedules.append(params)
+    return pd.DataFrame(rows), schedules
+
+
+# -- statistics of the gap -------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class GapVerdict:
+    """The paired comparison of a schedule with the best fixed gains on one metric.
+
+    Attributes:
+        metric, schedule, fixed: what is compared.
+        n: episodes where both values are finite (the pairs).
+        fixed_mean, schedule_mean: means over those pairs.
+        diff, diff_low, diff_high: mean of ``schedule - fixed`` and its 95 % bootstrap CI.
+        relative: improvement in the better direction over ``|fixed_mean|`` (inf when that is 0 and it improves).
+        gap: relative >= threshold and the CI excludes 0 on the better side.
+        sentence: plain language.
+    """
+
+    metric: str
+    schedule: str
+    fixed: str
+    n: int
+    fixed_mean: float
+    schedule_mean: float
+    diff: float
+    diff_low: float
+    diff_high: float
+    relative: float
+    gap: bool
+    sentence: str
+
+
+def _fmt(value: float) -> str:
+    if not np.isfinite(value):
+        return "nan" if np.isnan(value) else ("+inf" if value > 0 else "-inf")
+    return f"{value:.4g}"
+
+
+def gap_verdict(
+    metric: str,
+    schedule_values: Sequence[float],
+    fixed_values: Sequence[float],
+    schedule: str = "schedule",
+    fixed: str = "fixed",
+    threshold: float = GAP_THRESHOLD,
+    reps: int = DEFAULT_REPS,
+) -> GapVerdict:
+    """Gap or no gap on ``metric`` (see the module docstring) from per-episode values on the same episodes.
+
+    Raises:
+        OracleError: the two sequences differ in length, or the metric is unknown.
+    """
+    if metric not in METRICS:
+        raise OracleError(f"unknown metric {metric!r}")
+    a, b = np.asarray(schedule_values, dtype=float), np.asarray(fixed_values, dtype=float)
+    if a.shape != b.shape:
+        raise OracleError(f"paired values need the same episodes, got {a.shape} and {b.shape}")
+    both = np.isfinite(a) & np.isfinite(b)
+    a, b = a[both], b[both]
+    higher = METRICS[metric][1]
+    unit = METRICS[metric][0]
+    if len(a) < 2:
+        sentence = f"**{metric}**: fewer than 2 episodes where both are defined (n = {len(a)}); **no gap** can be shown."
+        nan = float("nan")
+        return GapVerdict(metric, schedule, fixed, len(a), nan, nan, nan, nan, nan, nan, False, sentence)
+    diff, low, high, n = bootstrap_mean_ci(a - b, reps)
+    fixed_mean, schedule_mean = float(b.mean()), float(a.mean())
+    improvement = diff if higher else -diff
+    if fixed_mean != 0:
+        relative = improvement / abs(fixed_mean)
+    else:
+        relative = math.inf if improvement > 0 else (0.0 if improvement == 0 else -math.inf)
+    excludes = low > 0 if higher else high < 0
+    gap = bool(relative >= threshold and excludes)
+    direction = "higher" if higher else "lower"
+    sentence = (
+        f"**{metric}** ({unit}, {direction} is better): {schedule} {_fmt(schedule_mean)} vs {fixed} "
+        f"{_fmt(fixed_mean)}, paired difference {_fmt(diff)} [{_fmt(low)}, {_fmt(high)}] (n = {n}), "
+        f"{_fmt(100 * relative)} % relative: **{'gap' if gap else 'no gap'}**"
+    )
+    if not gap:
+        why = []
+        if not relative >= threshold:
+            why.append(f"below {100 * threshold:g} %")
+        if not excludes:
+            why.append("the CI does not exclude 0 on the better side")
+        sentence += f" ({'; '.join(why)})."
+    else:
+        sentence += "."
+    return GapVerdict(metric, schedule, fixed, n, fixed_mean, schedule_mean, float(diff), float(low), float(high),
+                      float(relative), gap, sentence)  # fmt: skip
+
+
+def compare_candidates(
+    env: gym.Env,
+    candidates: Sequence[Candidate],
+    reference: str,
+    metrics: Sequence[str],
+    seed: int = 0,
+    episodes: int = 50,
+    reps: int = DEFAULT_REPS,
+) -> tuple[pd.DataFrame, dict[str, list[EpisodeRecord]], list[GapVerdict]]:
+    """Run each candidate on the same episodes of ``env`` and judge each non-reference one against ``reference``.
+
+    Returns:
+        (one row per episode and candidate: label, kind, seed, episode, steps and every metric;
+        label -> records; a :class:`GapVerdict` per (candidate, metric), candidates in order).
+
+    Raises:
+        OracleError: ``reference`` is not a candidate's label, or two labels repeat.
+    """
+    labels = [c.label for c in candidates]
+    if len(set(labels)) != len(labels):
+        raise OracleError(f"two candidates share a label: {labels}")
+    if reference not in labels:
+        raise OracleError(f"reference {reference!r} is not one of the candidates {labels}")
+    runner = _Runner(env)
+    rows, records = [], {}
+    for candidate in candidates:
+        records[candidate.label] = runner.run(candidate, seed, episodes, "evaluation")
+        for i, record in enumerate(records[candidate.label]):
+            rows.append({"label": candidate.label, "kind": candidate.kind, "seed": seed, "episode": i,
+                         "steps": record.steps, **record_metrics(record)})  # fmt: skip
+    table = pd.DataFrame(rows)
+    found = []
+    ref = table[table["label"] == reference]
+    for candidate in candidates:
+        if candidate.label == reference:
+            continue
+        mine = table[table["label"] == candidate.label]
+        for name in metrics:
+            found.append(gap_verdict(name, mine[name].to_numpy(float), ref[name].to_numpy(float), candidate.label,
+                                     reference, reps=reps))  # fmt: skip
+    return table, records, found
+
+
+# -- the whole run ---------------------------------------------------------------------------------------
+
+
+def run_oracle(settings: OracleSettings, out: Path) -> dict[str, Any]:
+    """Grid, hand schedule, CMA-ES search, selection, evaluation; writes the run directory ``out`` (see the module
+    docstring) and returns results.json's content.
+
+    Raises:
+        UnknownTaskError, OracleError: bad settings (checked when they are built).
+        OutputDirError: ``out`` cannot be written (checked before anything runs).
+    """
+    out = check_out_dir(out)
+    started = time.time()
+    task = TASKS[settings.env_id]
+    objective = settings.objective or task.objective
+    env = gym.make(settings.env_id, gains=settings.gains, **dict(settings.env_kwargs))
+    try:
+        results = _run(env, settings, task, objective, out, started)
+    finally:
+        env.close()
+    return results
+
+
+def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Path, started: float) -> dict[str, Any]:
+    layout = env.unwrapped.layout
+    groups = axis_groups(env)
+    fixed_values = {key: np.asarray(getattr(layout.fixed, key)) for key in ("K", "damping_ratio", "M")}
+    eval_seed, select_seed, _ = settings.seeds
+    runner = _Runner(env)
+
+    # 1. Fixed gains: the grid, scored on the selection episodes.
+    grid = settings.grid or default_grid(env)
+    grid_rows, grid_candidates = [], []
+    for point in grid.points():
+        candidate = fixed_candidate(env, point)
+        records = runner.run(candidate, select_seed, settings.select_episodes, "grid")
+        score = selection_score([record_metrics(r) for r in records], objective)
+        grid_candidates.append(candidate)
+        grid_rows.append({"label": candidate.label, "objective": score[0], "return": score[1],
+                          **{f"K[{i}]": v for i, v in enumerate(candidate.fixed["K"])},
+                          "zeta[0]": candidate.fixed["damping_ratio"][0],
+                          **({"M[0]": candidate.fixed["M"][0]} if layout.mode == "variable_full" else {})})  # fmt: skip
+    grid_table = pd.DataFrame(grid_rows)
+    best_fixed_index = max(range(len(grid_rows)), key=lambda i: (grid_rows[i]["objective"], grid_rows[i]["return"]))
+    best_fixed = dataclasses.replace(grid_candidates[best_fixed_index],
+                                     label=f"best fixed ({grid_candidates[best_fixed_index].label[6:]})")  # fmt: skip
+
+    # 2. The hand schedule, scored on the selection episodes too (it competes for "best schedule").
+    hand_params = hand_schedule(env)
+    hand = Candidate("hand schedule", "hand", schedule=hand_params)
+    hand_score = selection_score([record_metrics(r) for r in runner.run(hand, select_seed, settings.select_episodes,
+                                                                       "selection")], objective)  # fmt: skip
+
+    # 3. CMA-ES on the search episodes; its top trials re-scored on the selection episodes.
+    space = SearchSpace.for_env(env, task)
+    search_table, schedules = search_schedule(runner, space, hand_params, settings, fixed_values, groups)
+    search_table["selection_objective"] = np.nan
+    search_table["selection_return"] = np.nan
+    order = np.argsort(-search_table["score"].to_numpy(float), kind="stable")[: settings.top_k]
+    best_trial, best_trial_score = None, (-math.inf, -math.inf)
+    for index in order:
+        candidate = Candidate(f"trial {int(search_table['trial'].iloc[index])}", "optimised",
+                              schedule=schedules[index])  # fmt: skip
+        records = runner.run(candidate, select_seed, settings.select_episodes, "selection")
+        score = selection_score([record_metrics(r) for r in records], objective)
+        search_table.loc[search_table.index[index], ["selection_objective", "selection_return"]] = score
+        if score > best_trial_score:
+            best_trial, best_trial_score = index, score
+    optimised = Candidate(f"optimised schedule (trial {int(search_table['trial'].iloc[best_trial])})", "optimised",
+                          schedule=schedules[best_trial])  # fmt: skip
+    best_schedule = optimised if best_trial_score > hand_score else hand
+
+    # 4. Evaluation on episodes no choice has seen.
+    candidates = [best_fixed, hand, optimised]
+    table, records, found = compare_candidates(env, candidates, best_fixed.label, task.headline, eval_seed,
+                                               settings.episodes, settings.reps)  # fmt: skip
+    runner.steps["evaluation"] = int(table["steps"].sum())
+    summary = summarize(table, settings.reps)
+    headline_verdicts = [v for v in found if v.schedule == best_schedule.label]
+    elapsed = time.time() - started
+
+    table.to_csv(out / "metrics.csv", index=False)
+    summary.to_csv(out / "summary.csv", index=False)
+    grid_table.to_csv(out / "grid.csv", index=False)
+    search_table.to_csv(out / "search.csv", index=False)
+    gaps = pd.DataFrame([dataclasses.asdict(v) for v in found])
+    gaps.to_csv(out / "gaps.csv", index=False)
+    plots.bars(summary, out / "bars.png", metrics=tuple(dict.fromkeys(("success", *task.headline))))
+    gains_vs_force(records, [hand.label, optimised.label], best_fixed.label, groups, out / "gains_vs_force.png")
+
+    settings_out = {
+        "env_id": settings.env_id, "gains": settings.gains, "env_kwargs": dict(settings.env_kwargs),
+        "episodes_per_configuration": settings.episodes, "select_episodes": settings.select_episodes,
+        "search_episodes": settings.search_episodes, "search_budget_steps": settings.search_budget,
+        "top_k": settings.top_k, "seeds": {"evaluation": eval_seed, "selection": select_seed,
+                                           "search": settings.seeds[2]},
+        "seed_stride": SEED_STRIDE, "sampler": "optuna CmaEsSampler", "sampler_seed": settings.sampler_seed,
+        "popsize": settings.popsize, "objective": objective, "headline": list(task.headline),
+        "gap_threshold": GAP_THRESHOLD, "bootstrap_reps": settings.reps, "grid_points": grid.size(),
+        "env_steps": dict(runner.steps), "search_trials": len(search_table), "seconds": round(elapsed, 1),
+    }  # fmt: skip
+    results = {
+        "settings": settings_out,
+        "best_schedule": best_schedule.label,
+        "selection": {"best_fixed": list(grid_rows[best_fixed_index].values())[1:3], "hand": list(hand_score),
+                      "optimised": list(best_trial_score)},  # fmt: skip
+        "configurations": [c.describe() for c in candidates],
+        "summary": summary.to_dict(orient="records"),
+        "gaps": [dataclasses.asdict(v) for v in found],
+        "verdicts": [v.sentence for v in headline_verdicts],
+        "gap": {v.metric: v.gap for v in headline_verdicts},
+        "episodes": table.to_dict(orient="records"),
+    }
+    (out / "results.json").write_text(json.dumps(json_safe(results), indent=1, default=str))
+    markdown, page = render(report_blocks(results, candidates, summary, found, grid_table, search_table))
+    (out / "report.md").write_text(markdown)
+    (out / "report.html").write_text(page.replace("impedance-gym eval", "impedance-gym oracle"))
+    return results
+
+
+def _cell(summary: pd.DataFrame, label: str, metric: str) -> str:
+    row = summary[(summary["label"] == label) & (summary["metric"] == metric)]
+    if row.empty or int(row["n"].iloc[0]) == 0:
+        return "-"
+    r = row.iloc[0]
+    return f"{r['mean']:.4g} [{r['mean_low']:.4g}, {r['mean_high']:.4g}] (n={int(r['n'])})"
+
+
+def oracle_table(summary: pd.DataFrame, found: Sequence[GapVerdict], labels: Sequence[str], metrics: Sequence[str]):
+    """The headline table: a row per configuration (mean [95 % CI] (n)) and per schedule a row of paired
+    differences against the best fixed gains, with the relative change and the verdict."""
+    rows = {label: {f"{m} ({METRICS[m][0]})": _cell(summary, label, m) for m in metrics} for label in labels}
+    for schedule in dict.fromkeys(v.schedule for v in found):
+        row = {}
+        for v in (v for v in found if v.schedule == schedule):
+            row[f"{v.metric} ({METRICS[v.metric][0]})"] = (
+                f"{_fmt(v.diff)} [{_fmt(v.diff_low)}, {_fmt(v.diff_high)}] (n={v.n}), {_fmt(100 * v.relative)} %: "
+                f"{'GAP' if v.gap else 'no gap'}"
+            )
+        rows[f"{schedule} - best fixed"] = row
+    frame = pd.DataFrame.from_dict(rows, orient="index")
+    frame.index.name = "configuration / paired difference"
+    return frame
+
+
+def report_blocks(results, candidates, summary, found, grid_table, search_table) -> list[tuple[str, Any]]:
+    """The report's blocks (see :func:`impedance_gym.eval.report.render`)."""
+    s = results["settings"]
+    steps = s["env_steps"]
+    labels = [c.label for c in candidates]
+    blocks: list[tuple[str, Any]] = [
+        ("h1", f"Oracle on {s['env_id']}"),
+        ("p", f"The scripted trajectory, unchanged, in gains mode {s['gains']}, with the best fixed gains of a "
+              f"{s['grid_points']}-point grid, the hand-written schedule and a CMA-ES-optimised schedule. "
+              f"n = {s['episodes_per_configuration']} evaluation episodes per configuration (seed "
+              f"{s['seeds']['evaluation']}: the same episodes for all; no choice saw them). Wall time {s['seconds']} s."),
+        ("h2", "Verdict (best schedule, chosen on the selection episodes: " + results["best_schedule"] + ")"),
+        ("p", f"A gap is an improvement of at least {100 * s['gap_threshold']:g} % relative to the best fixed gains, "
+              "with the 95 % bootstrap CI of the paired difference (same episodes) excluding 0 on the better side."),
+        ("ul", results["verdicts"]),
+        ("h2", "Headline table (means with 95 % bootstrap CIs; paired differences schedule - best fixed)"),
+        ("table", oracle_table(summary, found, labels, s["headline"])),
+        ("h2", "How each was chosen"),
+        ("ul", [
+            f"Best fixed: the grid point with the best selection score ({s['objective']}, then mean return) over "
+            f"{s['select_episodes']} selection episodes (seed {s['seeds']['selection']}): {labels[0]}. Grid: "
+            f"{steps.get('grid', 0)} env steps.",
+            f"Optimised: optuna CmaEsSampler (seed {s['sampler_seed']}, popsize {s['popsize'] or 'default'}), "
+            f"warm-started at the hand schedule, maximising the mean return over {s['search_episodes']} search "
+            f"episodes (seed {s['seeds']['search']}) per trial; budget {s['search_budget_steps']} env steps, "
+            f"spent {steps.get('search', 0)} in {s['search_trials']} trials. The top {s['top_k']} trials re-run "
+            f"on the selection episodes; the best by the selection score is shown.",
+            f"Selection (hand schedule and top trials): {steps.get('selection', 0)} env steps; evaluation: "
+            f"{steps.get('evaluation', 0)} env steps.",
+            f"Selection scores ({s['objective']}, return): best fixed {results['selection']['best_fixed']}, hand "
+            f"{results['selection']['hand']}, optimised {results['selection']['optimised']}.",
+        ]),  # fmt: skip
+        ("h2", "Configurations"),
+        ("ul", [json.dumps(json_safe(c.describe())) for c in candidates]),
+        ("h2", "All metrics (means with 95 % bootstrap CIs)"),
+        ("table", oracle_table(summary, [], labels, [m for m in METRICS if (summary["metric"] == m).any()])),
+        ("h2", "Fixed-gain grid (selection episodes)"),
+        ("table", grid_table.set_index("label")),
+        ("h2", "Plots"),
+        ("img", "bars.png"),
+        ("img", "gains_vs_force.png"),
+    ]
+    best = search_table.sort_values("score", ascending=False).head(10)
+    blocks += [("h2", "CMA-ES trials (best 10 by search score; all in search.csv)"), ("table", best.set_index("trial"))]
+    return blocks
+
+
+def gains_vs_force(
+    records: Mapping[str, Sequence[EpisodeRecord]],
+    schedules: Sequence[str],
+    fixed: str,
+    groups: Mapping[str, np.ndarray],
+    path: Path,
+) -> Path:
+    """K* of each axis group against the contact force, first evaluation episode: over time (top, one panel per
+    schedule, the best fixed K* dashed) and K* against force at every step of every evaluation episode (bottom)."""
+    plt = plots._pyplot()
+    fig, axes = plt.subplots(2, len(schedules), figsize=(6.5 * len(schedules), 8), squeeze=False)
+    fixed_record = records[fixed][0]
+    for column, label in enumerate(schedules):
+        record = records[label][0]
+        top, bottom = axes[0, column], axes[1, column]
+        t = np.arange(1, record.steps + 1) * record.dt
+        twin = top.twinx()
+        twin.plot(t, record.force, color="k", lw=1.0, alpha=0.6, label="contact force")
+        twin.set_ylabel("contact force, N")
+        for i, (group, axes_of) in enumerate(groups.items()):
+            axis = int(axes_of[0])
+            top.plot(t, record.stiffness[:, axis], color=f"C{i}", label=f"K* {group} (schedule)")
+            top.axhline(fixed_record.stiffness[0, axis], color=f"C{i}", ls="--", lw=0.8, label=f"K* {group} (fixed)")
+            force = np.concatenate([r.force for r in records[label]])
+            stiffness = np.concatenate([r.stiffness[:, axis] for r in records[label]])
+            bottom.scatter(force, stiffness, s=4, alpha=0.3, color=f"C{i}", label=f"K* {group}")
+        top.set_yscale("log")
+        top.set_xlabel("time, s")
+        top.set_ylabel("K*, N/m (N·m/rad)")
+        top.set_title(f"{label}: first evaluation episode")
+        top.legend(fontsize=7, loc="upper left")
+        bottom.set_xscale("symlog", linthresh=1.0)
+        bottom.set_yscale("log")
+        bottom.set_xlabel("contact force (true, per policy step), N")
+        bottom.set_ylabel("K*, N/m (N·m/rad)")
+        bottom.set_title("every step of every evaluation episode")
+        bottom.legend(fontsize=7, markerscale=3)
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def smoke_settings(env_id: str, **overrides: Any) -> OracleSettings:
+    """A small setting for tests and a first look (5 evaluation, 4 selection, 2 search episodes; a tiny grid
+    and budget): not for figures."""
+    kwargs = dict(episodes=5, select_episodes=4, search_episodes=2, search_budget=600, top_k=2, reps=200)
+    kwargs.update(overrides)
+    return OracleSettings(env_id, **kwargs)
+
+
+__all__ = [
+    "GAP_THRESHOLD",
+    "TASKS",
+    "Candidate",
+    "GapVerdict",
+    "Grid",
+    "OracleError",
+    "OracleSettings",
+    "OutputDirError",
+    "SearchSpace",
+    "UnknownTaskError",
+    "compare_candidates",
+    "default_grid",
+    "fixed_candidate",
+    "gap_verdict",
+    "make_policy",
+    "run_oracle",
+    "smoke_settings",
+]

@@ -1,0 +1,311 @@
+"""Gain schedules on the scripted baselines: the task's scripted trajectory, with the gains set per step by a rule.
+
+A :class:`ScheduledPolicy` runs a task's scripted baseline
+(:func:`~impedance_gym.policies.scripted_policy`) for the trajectory slice of
+the action and overwrites the gain slices with what a :class:`PhaseSchedule`
+decides from the observation. It has the SB3 ``predict(obs, ...)`` / ``reset()``
+interface, so it runs wherever a baseline runs. The env must be in a variable
+gains mode (``variable_k``, ``variable_kd`` or ``variable_full``); gains the
+mode does not decode stay at the env's fixed gains.
+
+:class:`PhaseSchedule` is the schedule family of the oracle
+(:mod:`impedance_gym.eval.oracle`), both for the hand-written schedules
+(:data:`HAND_SCHEDULES`, one per task) and for the optimised ones (the same
+family, its parameters found by CMA-ES). Two phases, read from the observed
+contact force alone:
+
+* ``free``: until the observed force first exceeds ``contact_threshold``;
+* ``contact``: from then on (latched until :meth:`reset`).
+
+Each phase holds K*, zeta and M* per *axis group* (:func:`axis_groups`:
+UnitMass has one axis; Cartesian arms have lateral x-y, vertical z and
+rotation). In contact, an optional force loop scales the translational K* by
+a factor ``s`` updated each step from the observed force F (N)::
+
+    ln s  <-  ln s + force_gain * (ln force_ref - ln max(F, 0.1 N))     (outside force_deadband)
+
+clipped so K* stays within the gain bounds (no wind-up). ``force_gain = 0`` is a
+pure phase schedule; ``force_gain = 1`` sets K* so that the last step's
+spring deflection would give ``force_ref``. The rule uses only the
+observation (the F/T reading, or UnitMass's force reading), never the true
+contact state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ..control.exceptions import ImpedanceGymError
+from ..envs.action_space import ActionLayout
+from .scripted import scripted_policy
+
+CARTESIAN_WRENCH = slice(15, 18)
+"""Force entries of the arm envs' observation (after position 3, orientation 6, linear and angular velocity 3 + 3),
+in units of :data:`~impedance_gym.envs.robosuite_env.WRENCH_SCALE` (20 N)."""
+UNIT_MASS_FORCE = 2
+"""Index of the force reading (N, end of step) in UnitMass's observation."""
+
+GROUP_NAMES_CARTESIAN = ("lateral", "vertical", "rotation")
+GROUP_NAMES_UNIT_MASS = ("axis",)
+
+
+class ScheduleError(ImpedanceGymError, ValueError):
+    """A schedule that cannot run on this env (fixed gains mode, joint space, wrong sizes)."""
+
+
+def axis_groups(env: gym.Env) -> dict[str, np.ndarray]:
+    """Group name -> the gain axes it sets: ``{"axis": [0]}`` (UnitMass, d = 1) or
+    ``{"lateral": [0, 1], "vertical": [2], "rotation": [3, 4, 5]}`` (Cartesian arm, d = 6).
+
+    Raises:
+        ScheduleError: another gain dimension (joint space).
+    """
+    d = env.unwrapped.layout.gain_dim
+    if d == 1:
+        return {"axis": np.array([0])}
+    if d == 6 and getattr(env.unwrapped, "space_name", "cartesian") == "cartesian":
+        return {"lateral": np.array([0, 1]), "vertical": np.array([2]), "rotation": np.array([3, 4, 5])}
+    raise ScheduleError(f"gain schedules need UnitMass (d = 1) or a Cartesian arm (d = 6), got d = {d}")
+
+
+def force_reader(env: gym.Env) -> Callable[[np.ndarray], float]:
+    """The observed contact force magnitude (N) of an observation of ``env``: UnitMass's force reading, or the
+    norm of the arm's F/T force (the sensor's reading, with its noise and delay, as the policy sees it)."""
+    if env.unwrapped.layout.gain_dim == 1:
+        return lambda obs: abs(float(obs[UNIT_MASS_FORCE]))
+    scale = 20.0  # WRENCH_SCALE's force entries (envs.robosuite_env); the obs holds wrench / scale
+
+    return lambda obs: scale * float(np.linalg.norm(np.asarray(obs[CARTESIAN_WRENCH], dtype=np.float64)))
+
+
+@dataclasses.dataclass(frozen=True)
+class PhaseGains:
+    """Gains of one phase, per axis group (each mapping group name -> value; a missing group keeps the fixed gain).
+
+    Attributes:
+        K: stiffness, N/m (N·m/rad for rotation).
+        damping_ratio: zeta, dimensionless.
+        M: inertia, kg (kg·m² for rotation); used only in ``variable_full``.
+    """
+
+    K: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    damping_ratio: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    M: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for key in ("K", "damping_ratio", "M"):
+            object.__setattr__(self, key, MappingProxyType({k: float(v) for k, v in dict(getattr(self, key)).items()}))
+
+
+@dataclasses.dataclass(frozen=True)
+class ScheduleParams:
+    """A two-phase schedule with an optional force loop in contact (see the module docstring).
+
+    Attributes:
+        free, contact: gains of each phase.
+        contact_threshold: observed force (N) that starts the contact phase.
+        force_gain: gain of the contact force loop on ln K* (0: none; 1: one-step correction).
+        force_ref: the force the loop aims at, N.
+        force_deadband: (low, high) N: no correction while the force is inside (None: always correct).
+    """
+
+    free: PhaseGains
+    contact: PhaseGains
+    contact_threshold: float = 1.0
+    force_gain: float = 0.0
+    force_ref: float = 10.0
+    force_deadband: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("contact_threshold", "force_ref"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ScheduleError(f"{name} must be positive and finite, got {value!r}")
+        if not (np.isfinite(self.force_gain) and 0.0 <= self.force_gain <= 2.0):
+            raise ScheduleError(f"force_gain must be in [0, 2] (the loop diverges above 2), got {self.force_gain!r}")
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain, JSON-ready form."""
+        out: dict[str, Any] = {
+            phase: {key: dict(getattr(getattr(self, phase), key)) for key in ("K", "damping_ratio", "M")}
+            for phase in ("free", "contact")
+        }
+        out.update(contact_threshold=self.contact_threshold, force_gain=self.force_gain, force_ref=self.force_ref,
+                   force_deadband=None if self.force_deadband is None else list(self.force_deadband))  # fmt: skip
+        return out
+
+
+class PhaseSchedule:
+    """The gains of :class:`ScheduleParams` for each observation of one env (stateful: phase latch, force loop).
+
+    Args:
+        env: the env (its layout gives the bounds, the fixed gains and the mode).
+        params: the schedule.
+
+    Raises:
+        ScheduleError: an axis group the env does not have.
+    """
+
+    def __init__(self, env: gym.Env, params: ScheduleParams) -> None:
+        self.layout: ActionLayout = env.unwrapped.layout
+        self.groups = axis_groups(env)
+        self.params = params
+        self.read_force = force_reader(env)
+        d = self.layout.gain_dim
+        self.translational = np.arange(min(3, d))
+        self._phase_values = {}
+        for phase in ("free", "contact"):
+            gains: PhaseGains = getattr(params, phase)
+            values = {}
+            for key in ("K", "damping_ratio", "M"):
+                low, high = getattr(self.layout.bounds, key)
+                vector = np.array(getattr(self.layout.fixed, key), dtype=np.float64)
+                for group, value in getattr(gains, key).items():
+                    if group not in self.groups:
+                        raise ScheduleError(f"axis group {group!r} is not one of {list(self.groups)}")
+                    vector[self.groups[group]] = value
+                values[key] = np.clip(vector, low, high)
+            self._phase_values[phase] = values
+        self.reset()
+
+    def reset(self) -> None:
+        """A new episode: the free phase, force-loop factor 1."""
+        self.in_contact = False
+        self.log_scale = 0.0
+        self.phase = "free"
+
+    def __call__(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """Gains for this step, ``{"K", "damping_ratio", "M"}`` each (d,), within the bounds."""
+        params = self.params
+        force = self.read_force(obs)
+        if not self.in_contact and force > params.contact_threshold:
+            self.in_contact = True
+            self.phase = "contact"
+        values = {k: v.copy() for k, v in self._phase_values[self.phase].items()}
+        if self.in_contact and params.force_gain > 0.0:
+            band = params.force_deadband
+            if band is None or not (band[0] <= force <= band[1]):
+                self.log_scale += params.force_gain * (math.log(params.force_ref) - math.log(max(force, 0.1)))
+            low, high = self.layout.bounds.K
+            axes = self.translational
+            base = values["K"][axes]
+            # Anti-wind-up: the factor stays where every adapted axis is within its bounds.
+            lowest = float(np.max(np.log(low[axes] / base)))
+            highest = float(np.min(np.log(high[axes] / base)))
+            self.log_scale = float(np.clip(self.log_scale, lowest, max(lowest, highest)))
+            values["K"][axes] = np.clip(base * math.exp(self.log_scale), low[axes], high[axes])
+        return values
+
+
+class ScheduledPolicy:
+    """The task's scripted trajectory with the gains of a schedule: ``predict(obs)`` / ``reset()`` (SB3 style).
+
+    Args:
+        env: a single env with a registered scripted baseline, in a variable gains mode.
+        schedule: a :class:`PhaseSchedule` (or anything called with the observation that returns per-axis
+            ``{"K", "damping_ratio", "M"}``, and has ``reset()``).
+        baseline_kwargs: passed to the baseline's class.
+
+    Raises:
+        ScheduleError: the env is in gains mode ``fixed`` (there is no gain slice to schedule).
+        NoScriptedPolicyError: no baseline for the env's id.
+    """
+
+    def __init__(self, env: gym.Env, schedule: Any, baseline_kwargs: Mapping[str, Any] | None = None) -> None:
+        self.layout: ActionLayout = env.unwrapped.layout
+        if self.layout.mode == "fixed":
+            raise ScheduleError("a gain schedule needs a variable gains mode, got gains='fixed'")
+        self.baseline = scripted_policy(env, **dict(baseline_kwargs or {}))
+        self.schedule = schedule
+        self._decoded = self.layout.variable_gains
+
+    def reset(self) -> None:
+        self.baseline.reset()
+        self.schedule.reset()
+
+    def predict(
+        self, obs: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, None]:
+        action, _ = self.baseline.predict(obs, state, episode_start, deterministic)
+        gains = self.schedule(obs)
+        encoded = self.layout.encode(**{key: gains[key] for key in self._decoded})
+        out = np.array(action, dtype=np.float64, copy=True)
+        for name, where in self.layout.slices.items():
+            if name != "trajectory":
+                out[where] = encoded[where]
+        return out.astype(np.float32), None
+
+
+def _unit_mass_hand(env: gym.Env) -> ScheduleParams:
+    """UnitMass-v0: the default gains until contact, then K* corrected onto the band's middle while outside it.
+
+    Free space costs nothing to stiffness (the model is exact), so the free phase keeps the default
+    K* = 300 N/m, zeta = 1. At contact the spring's deflection is set by the scripted goal and the
+    surface's unknown position; one multiplicative correction per step (force_gain 1) moves K* so that
+    deflection gives 10 N, and it stops inside the band, so the hold is not disturbed.
+    """
+    low, high = env.unwrapped.force_band
+    gains = PhaseGains(K={"axis": 300.0}, damping_ratio={"axis": 1.0})
+    return ScheduleParams(free=gains, contact=gains, contact_threshold=1.0, force_gain=1.0,
+                          force_ref=0.5 * (low + high), force_deadband=(low, high))  # fmt: skip
+
+
+def _peg_hand(env: gym.Env) -> ScheduleParams:
+    """PegInHole-v0: stiff while aligning (the lateral target is reached despite joint friction), then laterally
+    and rotationally soft at contact so the chamfer can slide the peg in, vertically moderate to push."""
+    return ScheduleParams(
+        free=PhaseGains(K={"lateral": 1500.0, "vertical": 1000.0, "rotation": 100.0}, damping_ratio={"lateral": 1.0}),
+        contact=PhaseGains(K={"lateral": 150.0, "vertical": 500.0, "rotation": 20.0}, damping_ratio={"lateral": 1.0}),
+        contact_threshold=3.0,
+    )
+
+
+def _wipe_hand(env: gym.Env) -> ScheduleParams:
+    """Wipe-v0: soft and well damped vertically until contact (the landing impact scales with K*z), then
+    stiff laterally to track the markers and moderate vertically (the scripted wiper sets its goal from K*z)."""
+    return ScheduleParams(
+        free=PhaseGains(K={"lateral": 500.0, "vertical": 150.0, "rotation": 50.0}, damping_ratio={"vertical": 1.5}),
+        contact=PhaseGains(K={"lateral": 1500.0, "vertical": 300.0, "rotation": 100.0},
+                           damping_ratio={"vertical": 1.0}),  # fmt: skip
+        contact_threshold=3.0,
+    )
+
+
+def _door_hand(env: gym.Env) -> ScheduleParams:
+    """Door-v0: the default gains while reaching and hooking, then soft translation and rotation once the hand
+    pulls on the handle, so arc errors of the virtual trajectory cost little force."""
+    return ScheduleParams(
+        free=PhaseGains(K={"lateral": 500.0, "vertical": 500.0, "rotation": 50.0}),
+        contact=PhaseGains(K={"lateral": 200.0, "vertical": 300.0, "rotation": 20.0}),
+        contact_threshold=5.0,
+    )
+
+
+HAND_SCHEDULES: Mapping[str, Callable[[gym.Env], ScheduleParams]] = MappingProxyType(
+    {
+        "impedance_gym/UnitMass-v0": _unit_mass_hand,
+        "impedance_gym/PegInHole-v0": _peg_hand,
+        "impedance_gym/Wipe-v0": _wipe_hand,
+        "impedance_gym/Door-v0": _door_hand,
+    }
+)
+"""Hand-written schedule of each contact task (env id -> params for an env of that task)."""
+
+
+def hand_schedule(env: gym.Env) -> ScheduleParams:
+    """The hand-written schedule of ``env``'s task.
+
+    Raises:
+        ScheduleError: ``"no hand-written schedule for 'x'; registered: [...]"``.
+    """
+    env_id = env.spec.id if env.spec is not None else None
+    if env_id not in HAND_SCHEDULES:
+        raise ScheduleError(f"no hand-written schedule for {env_id!r}; registered: {sorted(HAND_SCHEDULES)}")
+    return HAND_SCHEDULES[env_id](env)
