@@ -127,6 +127,48 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _oracle(args: argparse.Namespace) -> int:
+    from .eval.oracle import OracleError, OracleSettings, check_out_dir, run_oracle, smoke_settings
+
+    counts = dict(episodes=args.episodes, select_episodes=args.select_episodes, search_episodes=args.search_episodes,
+                  search_budget=args.budget, top_k=args.top_k, gains=args.gains, sampler_seed=args.sampler_seed,
+                  popsize=args.popsize, reps=args.reps, seeds=tuple(args.seeds))  # fmt: skip
+    try:
+        if args.smoke:
+            settings = smoke_settings(args.env, gains=args.gains, sampler_seed=args.sampler_seed)
+        else:
+            settings = OracleSettings(args.env, **counts)
+        check_out_dir(args.out)
+        results = run_oracle(settings, args.out)
+    except OracleError as error:
+        print(f"impedance-gym oracle: {error}", file=sys.stderr)
+        return 2
+    for sentence in results["verdicts"]:
+        print("-", sentence.replace("**", ""))
+    print(f"env steps: {results['settings']['env_steps']}")
+    print(f"report: {args.out}/report.md, {args.out}/report.html")
+    return 0
+
+
+ORACLE_DESCRIPTION = """\
+Can a gain schedule beat the best fixed gains on a task's scripted trajectory (issue #12)? On the same
+seeded episodes, the task's scripted baseline (trajectory unchanged, in a variable gains mode) runs with:
+  best fixed: a grid over per-axis-group K* (and zeta; M* in variable_full), best on the selection episodes;
+  hand schedule: the task's hand-written phase/force schedule (policies/schedules.py);
+  optimised schedule: the same schedule family searched by optuna's CMA-ES (warm-started at the hand
+    schedule) on the search episodes within --budget env steps; its --top-k trials re-run on the selection
+    episodes.
+The best schedule (hand or optimised, on the selection episodes) is judged against the best fixed gains on
+--episodes evaluation episodes that no choice saw: a gap on a headline metric is an improvement of >= 20 %
+relative, with the 95 % bootstrap CI of the paired difference excluding 0. Writes metrics.csv, summary.csv,
+gaps.csv, grid.csv, search.csv, results.json, bars.png, gains_vs_force.png, report.md and report.html.
+Episode i of seed s is reset with seed 1000*s + i; --seeds gives the evaluation, selection and search seeds.
+
+Example:
+  impedance-gym oracle --env impedance_gym/UnitMass-v0 --episodes 50 --out runs/oracle/unitmass
+"""
+
+
 EVAL_DESCRIPTION = """\
 Evaluate configurations on one task over the same episodes and write a run directory (metrics.csv,
 summary.csv, results.json, bars.png, profiles.png, stiffness_vs_contact.png, report.md, report.html).
@@ -281,6 +323,27 @@ def build_parser() -> argparse.ArgumentParser:
     _add_guard_argument(evaluation)
     evaluation.add_argument("--out", default="runs/eval", help="run directory (default: %(default)s)")
     evaluation.set_defaults(handler=_eval)
+
+    oracle = commands.add_parser(
+        "oracle",
+        help="best fixed gains against hand-written and CMA-ES gain schedules on a task's scripted trajectory",
+        description=ORACLE_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    oracle.add_argument("--env", required=True, metavar="ID", help="contact task, e.g. impedance_gym/UnitMass-v0")
+    oracle.add_argument("--gains", default="variable_kd", help="variable gains mode (default: %(default)s)")
+    oracle.add_argument("--episodes", type=int, default=50, help="evaluation episodes per configuration")
+    oracle.add_argument("--select-episodes", type=int, default=20, help="selection episodes per candidate")
+    oracle.add_argument("--search-episodes", type=int, default=10, help="search episodes per CMA-ES trial")
+    oracle.add_argument("--budget", type=int, default=30000, help="CMA-ES search budget, env steps")
+    oracle.add_argument("--top-k", type=int, default=3, help="CMA-ES trials re-run on the selection episodes")
+    oracle.add_argument("--seeds", type=int, nargs=3, default=[0, 1, 2], metavar=("EVAL", "SELECT", "SEARCH"))
+    oracle.add_argument("--sampler-seed", type=int, default=0, help="CMA-ES sampler seed")
+    oracle.add_argument("--popsize", type=int, default=None, help="CMA-ES population (default: 4 + 3 ln n)")
+    oracle.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default: %(default)s)")
+    oracle.add_argument("--smoke", action="store_true", help="a tiny setting for a first look (not for figures)")
+    oracle.add_argument("--out", default="runs/oracle", help="run directory (default: %(default)s)")
+    oracle.set_defaults(handler=_oracle)
     return parser
 
 

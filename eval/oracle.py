@@ -139,8 +139,13 @@ class Grid:
         for ks in itertools.product(*(self.K[g] for g in k_groups)):
             for zeta in self.damping_ratio:
                 for ms in itertools.product(*(self.M[g] for g in m_groups)):
-                    out.append({"K": dict(zip(k_groups, ks, strict=True)), "damping_ratio": {"all": zeta},
-                                "M": dict(zip(m_groups, ms, strict=True))})  # fmt: skip
+                    out.append(
+                        {
+                            "K": dict(zip(k_groups, ks, strict=True)),
+                            "damping_ratio": {"all": zeta},
+                            "M": dict(zip(m_groups, ms, strict=True)),
+                        }
+                    )
         return out
 
     def size(self) -> int:
@@ -156,15 +161,17 @@ def default_grid(env: gym.Env) -> Grid:
     if layout.gain_dim == 1:
         low, high = layout.bounds.K[0][0], layout.bounds.K[1][0]
         ks = tuple(sorted({*np.round(np.geomspace(low, high, 10), 1).tolist(), float(layout.fixed.K[0])}))
-        return Grid(K={"axis": ks}, damping_ratio=(0.5, 1.0, 1.5, 2.0),
-                    M={"axis": (0.1, 1.0, 10.0)} if full else {})  # fmt: skip
+        return Grid(K={"axis": ks}, damping_ratio=(0.5, 1.0, 1.5, 2.0), M={"axis": (0.1, 1.0, 10.0)} if full else {})
     fixed = layout.fixed.K
     return Grid(
-        K={"lateral": (150.0, float(fixed[0]), 1500.0), "vertical": (150.0, float(fixed[2]), 1500.0),
-           "rotation": (float(fixed[3]),)},
+        K={
+            "lateral": (150.0, float(fixed[0]), 1500.0),
+            "vertical": (150.0, float(fixed[2]), 1500.0),
+            "rotation": (float(fixed[3]),),
+        },
         damping_ratio=(float(layout.fixed.damping_ratio[0]),),
         M={"lateral": (1.0, 5.0), "vertical": (1.0, 5.0)} if full else {},
-    )  # fmt: skip
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -216,8 +223,12 @@ class OracleSettings:
         if len(set(self.seeds)) != 3:
             raise OracleError(f"evaluation, selection and search seeds must differ, got {list(self.seeds)}")
         objective = self.objective or TASKS[self.env_id].objective
-        if objective not in METRICS or objective in ("mean_force", "mean_contact_force", "mean_stiffness",
-                                                     "stiffness_std"):  # fmt: skip
+        if objective not in METRICS or objective in (
+            "mean_force",
+            "mean_contact_force",
+            "mean_stiffness",
+            "stiffness_std",
+        ):
             raise OracleError(f"objective must be a ranked metric of {list(METRICS)}, got {objective!r}")
 
 
@@ -280,8 +291,11 @@ def fixed_candidate(env: gym.Env, point: Mapping[str, Mapping[str, float]], labe
         low, high = getattr(layout.bounds, key)
         values[key] = tuple(np.clip(vector, low, high).tolist())
     if label is None:
-        shown = [f"{key}_{group}={value:g}" for key in ("K", "damping_ratio", "M")
-                 for group, value in point.get(key, {}).items()]  # fmt: skip
+        shown = [
+            f"{key}_{group}={value:g}"
+            for key in ("K", "damping_ratio", "M")
+            for group, value in point.get(key, {}).items()
+        ]
         label = "fixed " + " ".join(shown)
     return Candidate(label, "fixed", fixed=values)
 
@@ -329,8 +343,14 @@ class SearchSpace:
         if "damping_ratio" in decoded:
             low, high = layout.bounds.damping_ratio
             zeta = (float(low[0]), float(high[0]))
-        return cls(tuple(groups), bounds("K"), zeta, bounds("M") if "M" in decoded else None,
-                   task.force_ref_range, task.contact_threshold)  # fmt: skip
+        return cls(
+            tuple(groups),
+            bounds("K"),
+            zeta,
+            bounds("M") if "M" in decoded else None,
+            task.force_ref_range,
+            task.contact_threshold,
+        )
 
     @property
     def names(self) -> list[str]:
@@ -341,7 +361,7 @@ class SearchSpace:
                 out.append(f"{phase}.zeta")
             if self.m_bounds is not None:
                 out += [f"{phase}.M.{g}" for g in self.groups]
-        return out + ["force_gain", "force_ref"]
+        return [*out, "force_gain", "force_ref"]
 
     @staticmethod
     def _log(u: float, low: float, high: float) -> float:
@@ -364,10 +384,12 @@ class SearchSpace:
             m = {g: self._log(x[f"{phase}.M.{g}"], *self.m_bounds[g]) for g in self.groups} if self.m_bounds else {}
             phases[phase] = PhaseGains(K=k, damping_ratio=zeta, M=m)
         return ScheduleParams(
-            free=phases["free"], contact=phases["contact"], contact_threshold=self.contact_threshold,
+            free=phases["free"],
+            contact=phases["contact"],
+            contact_threshold=self.contact_threshold,
             force_gain=self.max_force_gain * float(np.clip(x["force_gain"], 0.0, 1.0)),
             force_ref=self._log(x["force_ref"], *self.force_ref_range),
-        )  # fmt: skip
+        )
 
     def encode(self, params: ScheduleParams, fixed: Mapping[str, np.ndarray], groups: Mapping[str, np.ndarray]):
         """Unit coordinates of ``params`` (a group it leaves out takes the env's ``fixed`` gain); the inverse of
@@ -380,8 +402,11 @@ class SearchSpace:
                 x[f"{phase}.K.{g}"] = self._unlog(value, *self.k_bounds[g])
             if self.zeta_bounds is not None:
                 low, high = self.zeta_bounds
-                value = float(np.mean([gains.damping_ratio.get(g, float(fixed["damping_ratio"][groups[g][0]]))
-                                       for g in self.groups]))  # fmt: skip
+                value = float(
+                    np.mean(
+                        [gains.damping_ratio.get(g, float(fixed["damping_ratio"][groups[g][0]])) for g in self.groups]
+                    )
+                )
                 x[f"{phase}.zeta"] = float(np.clip((value - low) / (high - low), 0.0, 1.0)) if high > low else 0.5
             if self.m_bounds is not None:
                 for g in self.groups:
@@ -459,8 +484,12 @@ def search_schedule(
         trial = study.ask(distributions)
         x = {name: trial.params[name] for name in space.names}
         params = space.decode(x)
-        records = runner.run(Candidate(f"trial {trial.number}", "optimised", schedule=params),
-                             settings.seeds[2], settings.search_episodes, "search")  # fmt: skip
+        records = runner.run(
+            Candidate(f"trial {trial.number}", "optimised", schedule=params),
+            settings.seeds[2],
+            settings.search_episodes,
+            "search",
+        )
         steps = sum(r.steps for r in records)
         spent += steps
         score = float(np.mean([r.rewards.sum() for r in records]))
@@ -531,7 +560,7 @@ def gap_verdict(
     higher = METRICS[metric][1]
     unit = METRICS[metric][0]
     if len(a) < 2:
-        sentence = f"**{metric}**: fewer than 2 episodes where both are defined (n = {len(a)}); **no gap** can be shown."
+        sentence = f"**{metric}**: fewer than 2 episodes where both are defined (n = {len(a)}): **no gap** shown."
         nan = float("nan")
         return GapVerdict(metric, schedule, fixed, len(a), nan, nan, nan, nan, nan, nan, False, sentence)
     diff, low, high, n = bootstrap_mean_ci(a - b, reps)
@@ -542,7 +571,7 @@ def gap_verdict(
     else:
         relative = math.inf if improvement > 0 else (0.0 if improvement == 0 else -math.inf)
     excludes = low > 0 if higher else high < 0
-    gap = bool(relative >= threshold and excludes)
+    gap = bool(relative >= threshold - 1e-9 and excludes)  # 1e-9: exactly 20 % counts despite rounding
     direction = "higher" if higher else "lower"
     sentence = (
         f"**{metric}** ({unit}, {direction} is better): {schedule} {_fmt(schedule_mean)} vs {fixed} "
@@ -551,15 +580,27 @@ def gap_verdict(
     )
     if not gap:
         why = []
-        if not relative >= threshold:
+        if not relative >= threshold - 1e-9:
             why.append(f"below {100 * threshold:g} %")
         if not excludes:
             why.append("the CI does not exclude 0 on the better side")
         sentence += f" ({'; '.join(why)})."
     else:
         sentence += "."
-    return GapVerdict(metric, schedule, fixed, n, fixed_mean, schedule_mean, float(diff), float(low), float(high),
-                      float(relative), gap, sentence)  # fmt: skip
+    return GapVerdict(
+        metric,
+        schedule,
+        fixed,
+        n,
+        fixed_mean,
+        schedule_mean,
+        float(diff),
+        float(low),
+        float(high),
+        float(relative),
+        gap,
+        sentence,
+    )
 
 
 def compare_candidates(
@@ -590,8 +631,16 @@ def compare_candidates(
     for candidate in candidates:
         records[candidate.label] = runner.run(candidate, seed, episodes, "evaluation")
         for i, record in enumerate(records[candidate.label]):
-            rows.append({"label": candidate.label, "kind": candidate.kind, "seed": seed, "episode": i,
-                         "steps": record.steps, **record_metrics(record)})  # fmt: skip
+            rows.append(
+                {
+                    "label": candidate.label,
+                    "kind": candidate.kind,
+                    "seed": seed,
+                    "episode": i,
+                    "steps": record.steps,
+                    **record_metrics(record),
+                }
+            )
     table = pd.DataFrame(rows)
     found = []
     ref = table[table["label"] == reference]
@@ -600,8 +649,11 @@ def compare_candidates(
             continue
         mine = table[table["label"] == candidate.label]
         for name in metrics:
-            found.append(gap_verdict(name, mine[name].to_numpy(float), ref[name].to_numpy(float), candidate.label,
-                                     reference, reps=reps))  # fmt: skip
+            found.append(
+                gap_verdict(
+                    name, mine[name].to_numpy(float), ref[name].to_numpy(float), candidate.label, reference, reps=reps
+                )
+            )
     return table, records, found
 
 
@@ -643,20 +695,28 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
         records = runner.run(candidate, select_seed, settings.select_episodes, "grid")
         score = selection_score([record_metrics(r) for r in records], objective)
         grid_candidates.append(candidate)
-        grid_rows.append({"label": candidate.label, "objective": score[0], "return": score[1],
-                          **{f"K[{i}]": v for i, v in enumerate(candidate.fixed["K"])},
-                          "zeta[0]": candidate.fixed["damping_ratio"][0],
-                          **({"M[0]": candidate.fixed["M"][0]} if layout.mode == "variable_full" else {})})  # fmt: skip
+        grid_rows.append(
+            {
+                "label": candidate.label,
+                "objective": score[0],
+                "return": score[1],
+                **{f"K[{i}]": v for i, v in enumerate(candidate.fixed["K"])},
+                "zeta[0]": candidate.fixed["damping_ratio"][0],
+                **({"M[0]": candidate.fixed["M"][0]} if layout.mode == "variable_full" else {}),
+            }
+        )
     grid_table = pd.DataFrame(grid_rows)
     best_fixed_index = max(range(len(grid_rows)), key=lambda i: (grid_rows[i]["objective"], grid_rows[i]["return"]))
-    best_fixed = dataclasses.replace(grid_candidates[best_fixed_index],
-                                     label=f"best fixed ({grid_candidates[best_fixed_index].label[6:]})")  # fmt: skip
+    best_fixed = dataclasses.replace(
+        grid_candidates[best_fixed_index], label=f"best fixed ({grid_candidates[best_fixed_index].label[6:]})"
+    )
 
     # 2. The hand schedule, scored on the selection episodes too (it competes for "best schedule").
     hand_params = hand_schedule(env)
     hand = Candidate("hand schedule", "hand", schedule=hand_params)
-    hand_score = selection_score([record_metrics(r) for r in runner.run(hand, select_seed, settings.select_episodes,
-                                                                       "selection")], objective)  # fmt: skip
+    hand_score = selection_score(
+        [record_metrics(r) for r in runner.run(hand, select_seed, settings.select_episodes, "selection")], objective
+    )
 
     # 3. CMA-ES on the search episodes; its top trials re-scored on the selection episodes.
     space = SearchSpace.for_env(env, task)
@@ -666,21 +726,24 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
     order = np.argsort(-search_table["score"].to_numpy(float), kind="stable")[: settings.top_k]
     best_trial, best_trial_score = None, (-math.inf, -math.inf)
     for index in order:
-        candidate = Candidate(f"trial {int(search_table['trial'].iloc[index])}", "optimised",
-                              schedule=schedules[index])  # fmt: skip
+        candidate = Candidate(f"trial {int(search_table['trial'].iloc[index])}", "optimised", schedule=schedules[index])
         records = runner.run(candidate, select_seed, settings.select_episodes, "selection")
         score = selection_score([record_metrics(r) for r in records], objective)
         search_table.loc[search_table.index[index], ["selection_objective", "selection_return"]] = score
         if score > best_trial_score:
             best_trial, best_trial_score = index, score
-    optimised = Candidate(f"optimised schedule (trial {int(search_table['trial'].iloc[best_trial])})", "optimised",
-                          schedule=schedules[best_trial])  # fmt: skip
+    optimised = Candidate(
+        f"optimised schedule (trial {int(search_table['trial'].iloc[best_trial])})",
+        "optimised",
+        schedule=schedules[best_trial],
+    )
     best_schedule = optimised if best_trial_score > hand_score else hand
 
     # 4. Evaluation on episodes no choice has seen.
     candidates = [best_fixed, hand, optimised]
-    table, records, found = compare_candidates(env, candidates, best_fixed.label, task.headline, eval_seed,
-                                               settings.episodes, settings.reps)  # fmt: skip
+    table, records, found = compare_candidates(
+        env, candidates, best_fixed.label, task.headline, eval_seed, settings.episodes, settings.reps
+    )
     runner.steps["evaluation"] = int(table["steps"].sum())
     summary = summarize(table, settings.reps)
     headline_verdicts = [v for v in found if v.schedule == best_schedule.label]
@@ -696,21 +759,36 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
     gains_vs_force(records, [hand.label, optimised.label], best_fixed.label, groups, out / "gains_vs_force.png")
 
     settings_out = {
-        "env_id": settings.env_id, "gains": settings.gains, "env_kwargs": dict(settings.env_kwargs),
-        "episodes_per_configuration": settings.episodes, "select_episodes": settings.select_episodes,
-        "search_episodes": settings.search_episodes, "search_budget_steps": settings.search_budget,
-        "top_k": settings.top_k, "seeds": {"evaluation": eval_seed, "selection": select_seed,
-                                           "search": settings.seeds[2]},
-        "seed_stride": SEED_STRIDE, "sampler": "optuna CmaEsSampler", "sampler_seed": settings.sampler_seed,
-        "popsize": settings.popsize, "objective": objective, "headline": list(task.headline),
-        "gap_threshold": GAP_THRESHOLD, "bootstrap_reps": settings.reps, "grid_points": grid.size(),
-        "env_steps": dict(runner.steps), "search_trials": len(search_table), "seconds": round(elapsed, 1),
-    }  # fmt: skip
+        "env_id": settings.env_id,
+        "gains": settings.gains,
+        "env_kwargs": dict(settings.env_kwargs),
+        "episodes_per_configuration": settings.episodes,
+        "select_episodes": settings.select_episodes,
+        "search_episodes": settings.search_episodes,
+        "search_budget_steps": settings.search_budget,
+        "top_k": settings.top_k,
+        "seeds": {"evaluation": eval_seed, "selection": select_seed, "search": settings.seeds[2]},
+        "seed_stride": SEED_STRIDE,
+        "sampler": "optuna CmaEsSampler",
+        "sampler_seed": settings.sampler_seed,
+        "popsize": settings.popsize,
+        "objective": objective,
+        "headline": list(task.headline),
+        "gap_threshold": GAP_THRESHOLD,
+        "bootstrap_reps": settings.reps,
+        "grid_points": grid.size(),
+        "env_steps": dict(runner.steps),
+        "search_trials": len(search_table),
+        "seconds": round(elapsed, 1),
+    }
     results = {
         "settings": settings_out,
         "best_schedule": best_schedule.label,
-        "selection": {"best_fixed": list(grid_rows[best_fixed_index].values())[1:3], "hand": list(hand_score),
-                      "optimised": list(best_trial_score)},  # fmt: skip
+        "selection": {
+            "best_fixed": list(grid_rows[best_fixed_index].values())[1:3],
+            "hand": list(hand_score),
+            "optimised": list(best_trial_score),
+        },
         "configurations": [c.describe() for c in candidates],
         "summary": summary.to_dict(orient="records"),
         "gaps": [dataclasses.asdict(v) for v in found],
@@ -757,31 +835,41 @@ def report_blocks(results, candidates, summary, found, grid_table, search_table)
     labels = [c.label for c in candidates]
     blocks: list[tuple[str, Any]] = [
         ("h1", f"Oracle on {s['env_id']}"),
-        ("p", f"The scripted trajectory, unchanged, in gains mode {s['gains']}, with the best fixed gains of a "
-              f"{s['grid_points']}-point grid, the hand-written schedule and a CMA-ES-optimised schedule. "
-              f"n = {s['episodes_per_configuration']} evaluation episodes per configuration (seed "
-              f"{s['seeds']['evaluation']}: the same episodes for all; no choice saw them). Wall time {s['seconds']} s."),
+        (
+            "p",
+            f"The scripted trajectory, unchanged, in gains mode {s['gains']}, with the best fixed gains of a "
+            f"{s['grid_points']}-point grid, the hand-written schedule and a CMA-ES-optimised schedule. "
+            f"n = {s['episodes_per_configuration']} evaluation episodes per configuration (seed "
+            f"{s['seeds']['evaluation']}: the same episodes for all; no choice saw them). Wall time "
+            f"{s['seconds']} s.",
+        ),
         ("h2", "Verdict (best schedule, chosen on the selection episodes: " + results["best_schedule"] + ")"),
-        ("p", f"A gap is an improvement of at least {100 * s['gap_threshold']:g} % relative to the best fixed gains, "
-              "with the 95 % bootstrap CI of the paired difference (same episodes) excluding 0 on the better side."),
+        (
+            "p",
+            f"A gap is an improvement of at least {100 * s['gap_threshold']:g} % relative to the best fixed gains, "
+            "with the 95 % bootstrap CI of the paired difference (same episodes) excluding 0 on the better side.",
+        ),
         ("ul", results["verdicts"]),
         ("h2", "Headline table (means with 95 % bootstrap CIs; paired differences schedule - best fixed)"),
         ("table", oracle_table(summary, found, labels, s["headline"])),
         ("h2", "How each was chosen"),
-        ("ul", [
-            f"Best fixed: the grid point with the best selection score ({s['objective']}, then mean return) over "
-            f"{s['select_episodes']} selection episodes (seed {s['seeds']['selection']}): {labels[0]}. Grid: "
-            f"{steps.get('grid', 0)} env steps.",
-            f"Optimised: optuna CmaEsSampler (seed {s['sampler_seed']}, popsize {s['popsize'] or 'default'}), "
-            f"warm-started at the hand schedule, maximising the mean return over {s['search_episodes']} search "
-            f"episodes (seed {s['seeds']['search']}) per trial; budget {s['search_budget_steps']} env steps, "
-            f"spent {steps.get('search', 0)} in {s['search_trials']} trials. The top {s['top_k']} trials re-run "
-            f"on the selection episodes; the best by the selection score is shown.",
-            f"Selection (hand schedule and top trials): {steps.get('selection', 0)} env steps; evaluation: "
-            f"{steps.get('evaluation', 0)} env steps.",
-            f"Selection scores ({s['objective']}, return): best fixed {results['selection']['best_fixed']}, hand "
-            f"{results['selection']['hand']}, optimised {results['selection']['optimised']}.",
-        ]),  # fmt: skip
+        (
+            "ul",
+            [
+                f"Best fixed: the grid point with the best selection score ({s['objective']}, then mean return) over "
+                f"{s['select_episodes']} selection episodes (seed {s['seeds']['selection']}): {labels[0]}. Grid: "
+                f"{steps.get('grid', 0)} env steps.",
+                f"Optimised: optuna CmaEsSampler (seed {s['sampler_seed']}, popsize {s['popsize'] or 'default'}), "
+                f"warm-started at the hand schedule, maximising the mean return over {s['search_episodes']} search "
+                f"episodes (seed {s['seeds']['search']}) per trial; budget {s['search_budget_steps']} env steps, "
+                f"spent {steps.get('search', 0)} in {s['search_trials']} trials. The top {s['top_k']} trials re-run "
+                f"on the selection episodes; the best by the selection score is shown.",
+                f"Selection (hand schedule and top trials): {steps.get('selection', 0)} env steps; evaluation: "
+                f"{steps.get('evaluation', 0)} env steps.",
+                f"Selection scores ({s['objective']}, return): best fixed {results['selection']['best_fixed']}, hand "
+                f"{results['selection']['hand']}, optimised {results['selection']['optimised']}.",
+            ],
+        ),
         ("h2", "Configurations"),
         ("ul", [json.dumps(json_safe(c.describe())) for c in candidates]),
         ("h2", "All metrics (means with 95 % bootstrap CIs)"),

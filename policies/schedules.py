@@ -137,8 +137,12 @@ class ScheduleParams:
             phase: {key: dict(getattr(getattr(self, phase), key)) for key in ("K", "damping_ratio", "M")}
             for phase in ("free", "contact")
         }
-        out.update(contact_threshold=self.contact_threshold, force_gain=self.force_gain, force_ref=self.force_ref,
-                   force_deadband=None if self.force_deadband is None else list(self.force_deadband))  # fmt: skip
+        out.update(
+            contact_threshold=self.contact_threshold,
+            force_gain=self.force_gain,
+            force_ref=self.force_ref,
+            force_deadband=None if self.force_deadband is None else list(self.force_deadband),
+        )
         return out
 
 
@@ -253,8 +257,14 @@ def _unit_mass_hand(env: gym.Env) -> ScheduleParams:
     """
     low, high = env.unwrapped.force_band
     gains = PhaseGains(K={"axis": 300.0}, damping_ratio={"axis": 1.0})
-    return ScheduleParams(free=gains, contact=gains, contact_threshold=1.0, force_gain=1.0,
-                          force_ref=0.5 * (low + high), force_deadband=(low, high))  # fmt: skip
+    return ScheduleParams(
+        free=gains,
+        contact=gains,
+        contact_threshold=1.0,
+        force_gain=1.0,
+        force_ref=0.5 * (low + high),
+        force_deadband=(low, high),
+    )
 
 
 def _peg_hand(env: gym.Env) -> ScheduleParams:
@@ -272,8 +282,9 @@ def _wipe_hand(env: gym.Env) -> ScheduleParams:
     stiff laterally to track the markers and moderate vertically (the scripted wiper sets its goal from K*z)."""
     return ScheduleParams(
         free=PhaseGains(K={"lateral": 500.0, "vertical": 150.0, "rotation": 50.0}, damping_ratio={"vertical": 1.5}),
-        contact=PhaseGains(K={"lateral": 1500.0, "vertical": 300.0, "rotation": 100.0},
-                           damping_ratio={"vertical": 1.0}),  # fmt: skip
+        contact=PhaseGains(
+            K={"lateral": 1500.0, "vertical": 300.0, "rotation": 100.0}, damping_ratio={"vertical": 1.0}
+        ),
         contact_threshold=3.0,
     )
 

@@ -1,0 +1,187 @@
+"""The oracle (issue #12): gap verdicts, schedules on the scripted trajectory, bad input. UnitMass only (fast)."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from helpers import run_cli
+
+import impedance_gym  # noqa: F401  (registers the envs)
+from impedance_gym.eval.oracle import (
+    GAP_THRESHOLD,
+    TASKS,
+    Candidate,
+    Grid,
+    OracleError,
+    OracleSettings,
+    OutputDirError,
+    SearchSpace,
+    UnknownTaskError,
+    check_out_dir,
+    compare_candidates,
+    fixed_candidate,
+    gap_verdict,
+    run_oracle,
+    smoke_settings,
+)
+from impedance_gym.policies.schedules import (
+    PhaseGains,
+    ScheduledPolicy,
+    ScheduleError,
+    ScheduleParams,
+    axis_groups,
+    hand_schedule,
+)
+
+UNIT_MASS = "impedance_gym/UnitMass-v0"
+
+
+@pytest.fixture
+def env():
+    env = gym.make(UNIT_MASS, gains="variable_kd")
+    yield env
+    env.close()
+
+
+def _verdict(found, label, metric):
+    return next(v for v in found if v.schedule == label and v.metric == metric)
+
+
+def test_known_schedule_beats_a_stiff_fixed_gain_and_the_oracle_says_gap(env):
+    # The scripted goal lies F_mid / 300 N/m = 3.3 cm past the surface estimate. Held at K* = 3000 N/m that
+    # deflection asks for ~100 N, far over the 25 N limit, so every episode fails; the hand schedule starts at
+    # 300 N/m and corrects K* at contact onto the band's middle, so it succeeds wherever the estimate is off.
+    stiff = fixed_candidate(env, {"K": {"axis": 3000.0}, "damping_ratio": {"all": 1.0}}, label="K=3000")
+    hand = Candidate("hand", "hand", schedule=hand_schedule(env))
+    table, records, found = compare_candidates(
+        env, [stiff, hand], "K=3000", ["success", "peak_force"], episodes=20, reps=500
+    )
+    success = _verdict(found, "hand", "success")
+    assert success.gap
+    assert success.diff_low > 0 and success.relative >= GAP_THRESHOLD
+    # The verdict's numbers are the table's: paired mean difference over the same 20 episodes.
+    by_label = {label: group["success"].to_numpy() for label, group in table.groupby("label")}
+    assert success.diff == pytest.approx(np.mean(by_label["hand"] - by_label["K=3000"]), abs=1e-12)
+    assert success.n == 20
+    # Stiff gains overshoot the force limit; the schedule's peak stays below it.
+    assert _verdict(found, "hand", "peak_force").gap
+    assert max(r.force.max() for r in records["hand"]) < env.unwrapped.force_limit
+    # The schedule really moved K* (it is not a fixed gain in disguise).
+    assert np.ptp(np.concatenate([r.stiffness[:, 0] for r in records["hand"]])) > 50.0
+
+
+def test_a_constant_schedule_equal_to_the_fixed_gain_shows_no_gap(env):
+    # The schedule path (ScheduledPolicy) and the fixed path (FixedGainsPolicy) give the same episodes when
+    # the schedule is constant and equal to the fixed gain: every paired difference is exactly 0: no gap.
+    fixed = fixed_candidate(env, {"K": {"axis": 300.0}, "damping_ratio": {"all": 1.0}}, label="K=300")
+    same = PhaseGains(K={"axis": 300.0}, damping_ratio={"axis": 1.0})
+    constant = Candidate("constant schedule", "hand", schedule=ScheduleParams(free=same, contact=same))
+    table, _, found = compare_candidates(
+        env, [fixed, constant], "K=300", TASKS[UNIT_MASS].headline, episodes=12, reps=200
+    )
+    assert [v.gap for v in found] == [False, False, False]
+    a = table[table["label"] == "K=300"].drop(columns=["label", "kind"]).reset_index(drop=True)
+    b = table[table["label"] == "constant schedule"].drop(columns=["label", "kind"]).reset_index(drop=True)
+    assert a.equals(b)
+    assert "no gap" in _verdict(found, "constant schedule", "success").sentence
+
+
+def test_gap_verdict_threshold_direction_and_ci():
+    fixed = np.full(40, 0.5)
+    assert gap_verdict("success", fixed + 0.1, fixed, reps=200).gap  # +20 % exactly, CI [0.1, 0.1]
+    below = gap_verdict("success", fixed + 0.09, fixed, reps=200)
+    assert not below.gap and "below 20 %" in below.sentence
+    # Lower is better for peak force: 30 % lower is a gap, 30 % higher is not.
+    assert gap_verdict("peak_force", np.full(40, 7.0), np.full(40, 10.0), reps=200).gap
+    assert not gap_verdict("peak_force", np.full(40, 13.0), np.full(40, 10.0), reps=200).gap
+    # A large mean improvement whose CI includes 0 is no gap.
+    noisy = fixed + np.where(np.arange(40) % 2 == 0, 3.0, -2.6)
+    verdict = gap_verdict("success", noisy, fixed, reps=500)
+    assert verdict.relative > GAP_THRESHOLD and verdict.diff_low < 0 and not verdict.gap
+    # Pairs drop episodes undefined on either side (time to success of failures).
+    partial = gap_verdict("time_to_success", [1.0, np.nan, 1.0, 1.0], [2.0, 2.0, np.nan, 2.0], reps=200)
+    assert partial.n == 2 and partial.gap
+    with pytest.raises(OracleError, match=r"^paired values need the same episodes, got \(3,\) and \(2,\)$"):
+        gap_verdict("success", [1, 0, 1], [1, 0])
+
+
+def test_search_space_round_trips_the_hand_schedule(env):
+    space = SearchSpace.for_env(env, TASKS[UNIT_MASS])
+    layout = env.unwrapped.layout
+    fixed = {key: np.asarray(getattr(layout.fixed, key)) for key in ("K", "damping_ratio", "M")}
+    hand = hand_schedule(env)
+    x = space.encode(hand, fixed, axis_groups(env))
+    assert sorted(x) == sorted(space.names) and all(0.0 <= v <= 1.0 for v in x.values())
+    back = space.decode(x)
+    for phase in ("free", "contact"):
+        assert getattr(back, phase).K["axis"] == pytest.approx(getattr(hand, phase).K["axis"], rel=1e-12)
+        assert getattr(back, phase).damping_ratio["axis"] == pytest.approx(1.0, rel=1e-12)
+    assert back.force_gain == pytest.approx(hand.force_gain) and back.force_ref == pytest.approx(hand.force_ref)
+
+
+@pytest.mark.slow
+def test_run_oracle_writes_the_run_directory_and_respects_the_budget(tmp_path):
+    grid = Grid(K={"axis": (100.0, 300.0, 3000.0)}, damping_ratio=(1.0,))
+    settings = smoke_settings(UNIT_MASS, grid=grid, search_budget=300, reps=100)
+    results = run_oracle(settings, tmp_path)
+    for name in (
+        "metrics.csv",
+        "summary.csv",
+        "gaps.csv",
+        "grid.csv",
+        "search.csv",
+        "results.json",
+        "bars.png",
+        "gains_vs_force.png",
+        "report.md",
+        "report.html",
+    ):
+        assert (tmp_path / name).is_file(), name
+    steps = results["settings"]["env_steps"]
+    per_trial = settings.search_episodes * 60  # UnitMass episodes run 60 steps unless terminated early
+    assert settings.search_budget <= steps["search"] < settings.search_budget + per_trial
+    assert steps["evaluation"] <= 3 * settings.episodes * 60
+    assert set(results["gap"]) == set(TASKS[UNIT_MASS].headline)
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved["best_schedule"] in ("hand schedule", saved["configurations"][2]["label"])
+    assert "Headline table" in (tmp_path / "report.md").read_text()
+
+
+def test_bad_input_gives_typed_errors(tmp_path):
+    with pytest.raises(UnknownTaskError, match=r"^unknown contact task 'impedance_gym/Reach-v0'; the oracle runs on"):
+        OracleSettings("impedance_gym/Reach-v0")
+    with pytest.raises(OracleError, match=r"^episodes must be an integer in \[1, 1000\], got 0$"):
+        OracleSettings(UNIT_MASS, episodes=0)
+    with pytest.raises(OracleError, match=r"^gains must be variable_k, variable_kd or variable_full, got 'fixed'$"):
+        OracleSettings(UNIT_MASS, gains="fixed")
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(OutputDirError, match=r"^cannot write to output directory '.*file/out': Not a directory$"):
+        check_out_dir(blocker / "out")
+    env = gym.make(UNIT_MASS, gains="fixed")
+    try:
+        with pytest.raises(ScheduleError, match=r"^a gain schedule needs a variable gains mode, got gains='fixed'$"):
+            ScheduledPolicy(env, None)
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+def test_cli_bad_input_is_one_line_exit_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    bad_count = "impedance-gym oracle: episodes must be an integer in [1, 1000], got 0"
+    cases = {
+        ("--env", "nope"): "impedance-gym oracle: unknown contact task 'nope'; the oracle runs on",
+        ("--env", UNIT_MASS, "--episodes", "0"): bad_count,
+        ("--env", UNIT_MASS, "--out", str(blocker / "out")): "impedance-gym oracle: cannot write to output directory",
+    }
+    for args, message in cases.items():
+        out = () if "--out" in args else ("--out", str(tmp_path / "run"))
+        result = run_cli("oracle", *args, *out)
+        assert result.returncode == 2, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(message), result.stderr
