@@ -139,7 +139,7 @@ def _oracle(args: argparse.Namespace) -> int:
         else:
             settings = OracleSettings(args.env, **counts)
         check_out_dir(args.out)
-        results = run_oracle(settings, args.out)
+        results = run_oracle(settings, args.out, log=lambda message: print(message, file=sys.stderr, flush=True))
     except OracleError as error:
         print(f"impedance-gym oracle: {error}", file=sys.stderr)
         return 2

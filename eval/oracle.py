@@ -52,7 +52,7 @@ import math
 import tempfile
 import time
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -660,9 +660,9 @@ def compare_candidates(
 # -- the whole run ---------------------------------------------------------------------------------------
 
 
-def run_oracle(settings: OracleSettings, out: Path) -> dict[str, Any]:
+def run_oracle(settings: OracleSettings, out: Path, log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Grid, hand schedule, CMA-ES search, selection, evaluation; writes the run directory ``out`` (see the module
-    docstring) and returns results.json's content.
+    docstring) and returns results.json's content. ``log`` gets a progress line after each stage (None: silent).
 
     Raises:
         UnknownTaskError, OracleError: bad settings (checked when they are built).
@@ -674,13 +674,13 @@ def run_oracle(settings: OracleSettings, out: Path) -> dict[str, Any]:
     objective = settings.objective or task.objective
     env = gym.make(settings.env_id, gains=settings.gains, **dict(settings.env_kwargs))
     try:
-        results = _run(env, settings, task, objective, out, started)
+        results = _run(env, settings, task, objective, out, started, log or (lambda message: None))
     finally:
         env.close()
     return results
 
 
-def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Path, started: float) -> dict[str, Any]:
+def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Path, started: float, log) -> dict:
     layout = env.unwrapped.layout
     groups = axis_groups(env)
     fixed_values = {key: np.asarray(getattr(layout.fixed, key)) for key in ("K", "damping_ratio", "M")}
@@ -711,6 +711,7 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
         grid_candidates[best_fixed_index], label=f"best fixed ({grid_candidates[best_fixed_index].label[6:]})"
     )
 
+    log(f"grid: {len(grid_rows)} points, {runner.steps['grid']} env steps; best {best_fixed.label}")
     # 2. The hand schedule, scored on the selection episodes too (it competes for "best schedule").
     hand_params = hand_schedule(env)
     hand = Candidate("hand schedule", "hand", schedule=hand_params)
@@ -718,6 +719,7 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
         [record_metrics(r) for r in runner.run(hand, select_seed, settings.select_episodes, "selection")], objective
     )
 
+    log(f"hand schedule: selection score {hand_score}")
     # 3. CMA-ES on the search episodes; its top trials re-scored on the selection episodes.
     space = SearchSpace.for_env(env, task)
     search_table, schedules = search_schedule(runner, space, hand_params, settings, fixed_values, groups)
@@ -739,6 +741,7 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
     )
     best_schedule = optimised if best_trial_score > hand_score else hand
 
+    log(f"search: {len(search_table)} trials, {runner.steps['search']} env steps; chosen {optimised.label}")
     # 4. Evaluation on episodes no choice has seen.
     candidates = [best_fixed, hand, optimised]
     table, records, found = compare_candidates(
