@@ -97,6 +97,11 @@ class FixedGainsPolicy:
         self.policy = policy
         self.overrides = gain_overrides(layout, K=K, damping_ratio=damping_ratio, M=M)
 
+    def reset(self) -> None:
+        """Start of an episode: passed on to the wrapped policy (a stateful baseline, e.g. PegInHole's, needs it)."""
+        if hasattr(self.policy, "reset"):
+            self.policy.reset()
+
     def predict(
         self, obs: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
     ) -> tuple[np.ndarray, Any]:

@@ -185,3 +185,23 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path):
         assert result.returncode == 2, result.stderr
         lines = result.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(message), result.stderr
+
+
+def test_fixed_gains_policy_passes_reset_to_a_stateful_baseline(env):
+    # PegInHole's scripted insertion keeps its phase between steps; a fixed-gain candidate must restart it.
+    from impedance_gym.policies import FixedGainsPolicy
+
+    class Counting:
+        resets = 0
+
+        def reset(self):
+            self.resets += 1
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.zeros(3), None
+
+    inner = Counting()
+    policy = FixedGainsPolicy(inner, env.unwrapped.layout, K=300.0)
+    policy.reset()
+    policy.reset()
+    assert inner.resets == 2
