@@ -711,7 +711,7 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
         grid_candidates[best_fixed_index], label=f"best fixed ({grid_candidates[best_fixed_index].label[6:]})"
     )
 
-    log(f"grid: {len(grid_rows)} points, {runner.steps['grid']} env steps; best {best_fixed.label}")
+    log(f"grid: {len(grid_rows)} points, {runner.steps['grid']} env steps; chosen {best_fixed.label}")
     # 2. The hand schedule, scored on the selection episodes too (it competes for "best schedule").
     hand_params = hand_schedule(env)
     hand = Candidate("hand schedule", "hand", schedule=hand_params)
