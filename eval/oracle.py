@@ -897,7 +897,11 @@ def gains_vs_force(
 ) -> Path:
     """K* of each axis group against the contact force, first evaluation episode: over time (top, one panel per
     schedule, the best fixed K* dashed) and K* against force at every step of every evaluation episode (bottom)."""
-    plt = plots._pyplot()
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     fig, axes = plt.subplots(2, len(schedules), figsize=(6.5 * len(schedules), 8), squeeze=False)
     fixed_record = records[fixed][0]
     for column, label in enumerate(schedules):
