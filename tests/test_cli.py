@@ -17,7 +17,7 @@ run_cli = functools.partial(run_cli, timeout=120.0)
 def test_help_lists_every_subcommand():
     result = run_cli("--help", timeout=30)
     assert result.returncode == 0, result.stderr
-    for command in ("demo", "bench", "train", "eval"):
+    for command in ("demo", "bench", "train", "eval", "oracle"):
         assert command in result.stdout
 
 

@@ -205,3 +205,14 @@ def test_fixed_gains_policy_passes_reset_to_a_stateful_baseline(env):
     policy.reset()
     policy.reset()
     assert inner.resets == 2
+
+
+@pytest.mark.slow
+def test_cli_smoke_run_prints_the_verdicts_and_writes_the_report(tmp_path):
+    result = run_cli("oracle", "--env", UNIT_MASS, "--smoke", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    verdicts = [line for line in result.stdout.splitlines() if line.startswith("- ")]
+    assert [line.split(" ")[1] for line in verdicts] == list(TASKS[UNIT_MASS].headline)
+    assert all("**" not in line and (": gap." in line or ": no gap" in line) for line in verdicts)
+    assert f"report: {tmp_path}/report.md" in result.stdout
+    assert json.loads((tmp_path / "results.json").read_text())["settings"]["episodes_per_configuration"] == 5
