@@ -132,10 +132,13 @@ def _oracle(args: argparse.Namespace) -> int:
 
     counts = dict(episodes=args.episodes, select_episodes=args.select_episodes, search_episodes=args.search_episodes,
                   search_budget=args.budget, top_k=args.top_k, gains=args.gains, sampler_seed=args.sampler_seed,
-                  popsize=args.popsize, reps=args.reps, seeds=tuple(args.seeds))  # fmt: skip
+                  popsize=args.popsize, reps=args.reps, seeds=tuple(args.seeds),
+                  objective=tuple(args.objective) if args.objective else None)  # fmt: skip
     try:
         if args.smoke:
-            settings = smoke_settings(args.env, gains=args.gains, sampler_seed=args.sampler_seed)
+            settings = smoke_settings(
+                args.env, gains=args.gains, sampler_seed=args.sampler_seed, objective=counts["objective"]
+            )
         else:
             settings = OracleSettings(args.env, **counts)
         check_out_dir(args.out)
@@ -338,6 +341,13 @@ def build_parser() -> argparse.ArgumentParser:
     oracle.add_argument("--budget", type=int, default=30000, help="CMA-ES search budget, env steps")
     oracle.add_argument("--top-k", type=int, default=3, help="CMA-ES trials re-run on the selection episodes")
     oracle.add_argument("--seeds", type=int, nargs=3, default=[0, 1, 2], metavar=("EVAL", "SELECT", "SEARCH"))
+    oracle.add_argument(
+        "--objective",
+        nargs="+",
+        default=None,
+        metavar="METRIC",
+        help="selection metrics, compared in order, then the return (default: success), e.g. success peak_force",
+    )
     oracle.add_argument("--sampler-seed", type=int, default=0, help="CMA-ES sampler seed")
     oracle.add_argument("--popsize", type=int, default=None, help="CMA-ES population (default: 4 + 3 ln n)")
     oracle.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default: %(default)s)")

@@ -24,8 +24,9 @@ three are then run on the *evaluation* episodes (n = ``episodes``), which no
 choice has seen. Episode i of seed s is reset with ``SEED_STRIDE * s + i``;
 the evaluation, selection and search seeds differ.
 
-Selection score: the task's objective metric (:data:`TASKS`; success on every
-task), better direction first, then the mean return to break ties.
+Selection score: the objective metrics (:data:`TASKS`: success on every task;
+``objective`` may name others, e.g. success then peak force), each in its better
+direction, compared lexicographically, then the mean return to break ties.
 
 Gap rule (per headline metric): the paired difference ``schedule - fixed``
 over the evaluation episodes (both finite), with a 95 % percentile-bootstrap
@@ -187,7 +188,7 @@ class OracleSettings:
         search_budget: env steps the CMA-ES search may spend (it stops at the first trial past it).
         top_k: CMA-ES trials re-run on the selection episodes.
         grid: the fixed-gain grid (None: :func:`default_grid`).
-        objective: the selection metric (None: the task's).
+        objective: the selection metrics, compared in order (None: the task's, i.e. success).
         env_kwargs: further ``gym.make`` keyword arguments, as (key, value) pairs.
         seeds: (evaluation, selection, search) seeds.
         sampler_seed: CMA-ES sampler seed.
@@ -203,7 +204,7 @@ class OracleSettings:
     search_budget: int = 30000
     top_k: int = 3
     grid: Grid | None = None
-    objective: str | None = None
+    objective: tuple[str, ...] | None = None
     env_kwargs: tuple[tuple[str, Any], ...] = ()
     seeds: tuple[int, int, int] = (0, 1, 2)
     sampler_seed: int = 0
@@ -222,7 +223,22 @@ class OracleSettings:
             raise OracleError(f"gains must be variable_k, variable_kd or variable_full, got {self.gains!r}")
         if len(set(self.seeds)) != 3:
             raise OracleError(f"evaluation, selection and search seeds must differ, got {list(self.seeds)}")
-        objective = self.objective or TASKS[self.env_id].objective
+        if isinstance(self.objective, str):
+            object.__setattr__(self, "objective", (self.objective,))
+        if self.objective is not None:
+            object.__setattr__(self, "objective", tuple(self.objective))
+            if not self.objective:
+                raise OracleError("objective must name at least one metric")
+        for objective in self.objectives:
+            self._check_objective(objective)
+
+    @property
+    def objectives(self) -> tuple[str, ...]:
+        """The selection metrics, in order."""
+        return self.objective or (TASKS[self.env_id].objective,)
+
+    @staticmethod
+    def _check_objective(objective: str) -> None:
         if objective not in METRICS or objective in (
             "mean_force",
             "mean_contact_force",
@@ -436,14 +452,24 @@ def record_metrics(record: EpisodeRecord) -> dict[str, float]:
     return episode_metrics(record)
 
 
-def selection_score(rows: Sequence[Mapping[str, float]], objective: str) -> tuple[float, float]:
-    """(objective mean in its better direction, mean return): compared lexicographically, larger wins.
-    NaN episodes of the objective are dropped (time to success counts successes only); none left gives -inf."""
-    values = np.array([r[objective] for r in rows], dtype=float)
-    finite = values[np.isfinite(values)]
-    sign = 1.0 if METRICS[objective][1] else -1.0
-    first = sign * float(finite.mean()) if finite.size else -math.inf
-    return first, float(np.mean([r["return"] for r in rows]))
+def _finite_mean(values: Sequence[float]) -> float:
+    """Mean of the finite entries (NaN if none)."""
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    return float(values.mean()) if values.size else float("nan")
+
+
+def selection_score(rows: Sequence[Mapping[str, float]], objectives: Sequence[str]) -> tuple[float, ...]:
+    """(each objective's mean in its better direction (negated if lower is better), ..., mean return): compared
+    lexicographically, larger wins. NaN episodes of a metric are dropped (time to success counts successes
+    only); none left gives -inf."""
+    out = []
+    for objective in objectives:
+        values = np.array([r[objective] for r in rows], dtype=float)
+        finite = values[np.isfinite(values)]
+        sign = 1.0 if METRICS[objective][1] else -1.0
+        out.append(sign * float(finite.mean()) if finite.size else -math.inf)
+    return (*out, float(np.mean([r["return"] for r in rows])))
 
 
 class _Runner:
@@ -671,7 +697,7 @@ def run_oracle(settings: OracleSettings, out: Path, log: Callable[[str], None] |
     out = check_out_dir(out)
     started = time.time()
     task = TASKS[settings.env_id]
-    objective = settings.objective or task.objective
+    objective = settings.objectives
     env = gym.make(settings.env_id, gains=settings.gains, **dict(settings.env_kwargs))
     try:
         results = _run(env, settings, task, objective, out, started, log or (lambda message: None))
@@ -680,7 +706,9 @@ def run_oracle(settings: OracleSettings, out: Path, log: Callable[[str], None] |
     return results
 
 
-def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Path, started: float, log) -> dict:
+def _run(
+    env, settings: OracleSettings, task: TaskSpec, objective: tuple[str, ...], out: Path, started: float, log
+) -> dict:
     layout = env.unwrapped.layout
     groups = axis_groups(env)
     fixed_values = {key: np.asarray(getattr(layout.fixed, key)) for key in ("K", "damping_ratio", "M")}
@@ -693,20 +721,22 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
     for point in grid.points():
         candidate = fixed_candidate(env, point)
         records = runner.run(candidate, select_seed, settings.select_episodes, "grid")
-        score = selection_score([record_metrics(r) for r in records], objective)
+        rows = [record_metrics(r) for r in records]
+        score = selection_score(rows, objective)
         grid_candidates.append(candidate)
         grid_rows.append(
             {
                 "label": candidate.label,
-                "objective": score[0],
-                "return": score[1],
+                "score": score,
+                **{f"mean {m}": _finite_mean([r[m] for r in rows]) for m in dict.fromkeys(task.headline)},
+                "mean return": score[-1],
                 **{f"K[{i}]": v for i, v in enumerate(candidate.fixed["K"])},
                 "zeta[0]": candidate.fixed["damping_ratio"][0],
                 **({"M[0]": candidate.fixed["M"][0]} if layout.mode == "variable_full" else {}),
             }
         )
     grid_table = pd.DataFrame(grid_rows)
-    best_fixed_index = max(range(len(grid_rows)), key=lambda i: (grid_rows[i]["objective"], grid_rows[i]["return"]))
+    best_fixed_index = max(range(len(grid_rows)), key=lambda i: grid_rows[i]["score"])
     best_fixed = dataclasses.replace(
         grid_candidates[best_fixed_index], label=f"best fixed ({grid_candidates[best_fixed_index].label[6:]})"
     )
@@ -723,15 +753,14 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
     # 3. CMA-ES on the search episodes; its top trials re-scored on the selection episodes.
     space = SearchSpace.for_env(env, task)
     search_table, schedules = search_schedule(runner, space, hand_params, settings, fixed_values, groups)
-    search_table["selection_objective"] = np.nan
-    search_table["selection_return"] = np.nan
+    search_table["selection_score"] = None
     order = np.argsort(-search_table["score"].to_numpy(float), kind="stable")[: settings.top_k]
-    best_trial, best_trial_score = None, (-math.inf, -math.inf)
+    best_trial, best_trial_score = None, (-math.inf,) * (len(objective) + 1)
     for index in order:
         candidate = Candidate(f"trial {int(search_table['trial'].iloc[index])}", "optimised", schedule=schedules[index])
         records = runner.run(candidate, select_seed, settings.select_episodes, "selection")
         score = selection_score([record_metrics(r) for r in records], objective)
-        search_table.loc[search_table.index[index], ["selection_objective", "selection_return"]] = score
+        search_table.at[search_table.index[index], "selection_score"] = score
         if score > best_trial_score:
             best_trial, best_trial_score = index, score
     optimised = Candidate(
@@ -775,7 +804,7 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
         "sampler": "optuna CmaEsSampler",
         "sampler_seed": settings.sampler_seed,
         "popsize": settings.popsize,
-        "objective": objective,
+        "objective": list(objective),
         "headline": list(task.headline),
         "gap_threshold": GAP_THRESHOLD,
         "bootstrap_reps": settings.reps,
@@ -788,7 +817,7 @@ def _run(env, settings: OracleSettings, task: TaskSpec, objective: str, out: Pat
         "settings": settings_out,
         "best_schedule": best_schedule.label,
         "selection": {
-            "best_fixed": list(grid_rows[best_fixed_index].values())[1:3],
+            "best_fixed": list(grid_rows[best_fixed_index]["score"]),
             "hand": list(hand_score),
             "optimised": list(best_trial_score),
         },
@@ -859,7 +888,8 @@ def report_blocks(results, candidates, summary, found, grid_table, search_table)
         (
             "ul",
             [
-                f"Best fixed: the grid point with the best selection score ({s['objective']}, then mean return) over "
+                f"Best fixed: the grid point with the best selection score ({', '.join(s['objective'])}, then mean "
+                f"return) over "
                 f"{s['select_episodes']} selection episodes (seed {s['seeds']['selection']}): {labels[0]}. Grid: "
                 f"{steps.get('grid', 0)} env steps.",
                 f"Optimised: optuna CmaEsSampler (seed {s['sampler_seed']}, popsize {s['popsize'] or 'default'}), "
@@ -869,7 +899,8 @@ def report_blocks(results, candidates, summary, found, grid_table, search_table)
                 f"on the selection episodes; the best by the selection score is shown.",
                 f"Selection (hand schedule and top trials): {steps.get('selection', 0)} env steps; evaluation: "
                 f"{steps.get('evaluation', 0)} env steps.",
-                f"Selection scores ({s['objective']}, return): best fixed {results['selection']['best_fixed']}, hand "
+                f"Selection scores ({', '.join(s['objective'])}, return; lower-is-better metrics negated): best fixed "
+                f"{results['selection']['best_fixed']}, hand "
                 f"{results['selection']['hand']}, optimised {results['selection']['optimised']}.",
             ],
         ),

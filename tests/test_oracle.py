@@ -216,3 +216,18 @@ def test_cli_smoke_run_prints_the_verdicts_and_writes_the_report(tmp_path):
     assert all("**" not in line and (": gap." in line or ": no gap" in line) for line in verdicts)
     assert f"report: {tmp_path}/report.md" in result.stdout
     assert json.loads((tmp_path / "results.json").read_text())["settings"]["episodes_per_configuration"] == 5
+
+
+def test_objectives_are_lexicographic_then_return():
+    from impedance_gym.eval.oracle import selection_score
+
+    assert OracleSettings(UNIT_MASS).objectives == ("success",)
+    assert OracleSettings(UNIT_MASS, objective="peak_force").objectives == ("peak_force",)
+    with pytest.raises(OracleError, match=r"^objective must be a ranked metric of .*, got 'mean_force'$"):
+        OracleSettings(UNIT_MASS, objective=("success", "mean_force"))
+    rows = [{"success": 1.0, "peak_force": 20.0, "return": 5.0}, {"success": 0.0, "peak_force": 10.0, "return": 1.0}]
+    # Lower peak force is better: it enters negated; the return comes last.
+    assert selection_score(rows, ("success", "peak_force")) == (0.5, -15.0, 3.0)
+    softer = [{**r, "peak_force": r["peak_force"] - 5.0, "return": 0.0} for r in rows]
+    assert selection_score(softer, ("success", "peak_force")) > selection_score(rows, ("success", "peak_force"))
+    assert selection_score(softer, ("success",)) < selection_score(rows, ("success",))  # same success: return decides
