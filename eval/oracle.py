@@ -296,7 +296,8 @@ class Candidate:
 
 
 def fixed_candidate(env: gym.Env, point: Mapping[str, Mapping[str, float]], label: str | None = None) -> Candidate:
-    """A fixed-gains candidate from a grid point (group -> value; ``"all"`` for every axis)."""
+    """A fixed-gains candidate from a grid point (group -> value; ``"all"`` for every axis); the other axes keep
+    the env's fixed gains, and every value is clipped to the env's gain bounds (the action can only hold those)."""
     layout = env.unwrapped.layout
     groups = axis_groups(env)
     values = {}
@@ -969,8 +970,8 @@ def gains_vs_force(
 
 
 def smoke_settings(env_id: str, **overrides: Any) -> OracleSettings:
-    """A small setting for tests and a first look (5 evaluation, 4 selection, 2 search episodes; a tiny grid
-    and budget): not for figures."""
+    """A small setting for tests and a first look (5 evaluation, 4 selection, 2 search episodes, the default grid,
+    a 600-step search budget, 200 bootstrap resamples): not for figures."""
     kwargs = dict(episodes=5, select_episodes=4, search_episodes=2, search_budget=600, top_k=2, reps=200)
     kwargs.update(overrides)
     return OracleSettings(env_id, **kwargs)
