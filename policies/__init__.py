@@ -4,6 +4,8 @@
 * :func:`scripted_policy`: the scripted virtual-trajectory baseline of a task.
 * :class:`FixedGainsWrapper` / :class:`FixedGainsPolicy`: an agent's gain outputs replaced by constants.
 * :class:`ResidualWrapper`: an agent that corrects a scripted baseline's trajectory and sets the gains.
+* :class:`ScheduledPolicy`: a scripted baseline's trajectory with the gains of a :class:`PhaseSchedule`
+  (:func:`hand_schedule`: each contact task's hand-written one; the oracle's schedule family).
 * :func:`run_episodes`: returns, lengths and successes of a policy on one env.
 """
 
@@ -12,6 +14,7 @@ from .artifacts import AgentSpec, MissingCheckpointError
 from .fixed_gains import FixedGainsPolicy, FixedGainsWrapper, gain_overrides
 from .residual import ResidualWrapper
 from .rollout import EpisodeStats, run_episodes
+from .schedules import HAND_SCHEDULES, PhaseGains, PhaseSchedule, ScheduledPolicy, ScheduleParams, hand_schedule
 from .scripted import (
     SCRIPTED_POLICIES,
     NoScriptedPolicyError,
@@ -20,6 +23,7 @@ from .scripted import (
 )
 
 __all__ = [
+    "HAND_SCHEDULES",
     "SCRIPTED_POLICIES",
     "Agent",
     "AgentNotFoundError",
@@ -29,9 +33,14 @@ __all__ = [
     "FixedGainsWrapper",
     "MissingCheckpointError",
     "NoScriptedPolicyError",
+    "PhaseGains",
+    "PhaseSchedule",
     "ResidualWrapper",
+    "ScheduleParams",
+    "ScheduledPolicy",
     "ScriptedPolicy",
     "gain_overrides",
+    "hand_schedule",
     "load",
     "pretrained",
     "run_episodes",
