@@ -132,7 +132,7 @@ def _oracle(args: argparse.Namespace) -> int:
 
     counts = dict(episodes=args.episodes, select_episodes=args.select_episodes, search_episodes=args.search_episodes,
                   search_budget=args.budget, top_k=args.top_k, gains=args.gains, sampler_seed=args.sampler_seed,
-                  popsize=args.popsize, reps=args.reps, seeds=tuple(args.seeds),
+                  popsize=args.popsize, reps=args.reps, seeds=tuple(args.seeds), search_metric=args.search_metric,
                   objective=tuple(args.objective) if args.objective else None)  # fmt: skip
     try:
         if args.smoke:
@@ -347,6 +347,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="METRIC",
         help="selection metrics, compared in order, then the return (default: success), e.g. success peak_force",
+    )
+    oracle.add_argument(
+        "--search-metric",
+        default="return",
+        metavar="METRIC",
+        help="what CMA-ES maximises per trial: return, or a metric in its better direction (default: %(default)s)",
     )
     oracle.add_argument("--sampler-seed", type=int, default=0, help="CMA-ES sampler seed")
     oracle.add_argument("--popsize", type=int, default=None, help="CMA-ES population (default: 4 + 3 ln n)")

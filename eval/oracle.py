@@ -73,7 +73,7 @@ from ..policies.schedules import (
 )
 from . import plots
 from .compare import SEED_STRIDE
-from .metrics import METRICS, EpisodeRecord, episode_metrics
+from .metrics import DESCRIPTIVE, METRICS, EpisodeRecord, episode_metrics
 from .report import render
 from .statistics import DEFAULT_REPS, bootstrap_mean_ci, json_safe, summarize
 
@@ -185,6 +185,8 @@ class OracleSettings:
         episodes: evaluation episodes per configuration (the final figures).
         select_episodes: selection episodes per candidate (grid points, hand schedule, top CMA-ES trials).
         search_episodes: search episodes per CMA-ES trial.
+        search_metric: what CMA-ES maximises per trial: ``"return"`` (the mean return) or a ranked metric's mean in
+            its better direction (e.g. ``"peak_force"``, minimised).
         search_budget: env steps the CMA-ES search may spend (it stops at the first trial past it).
         top_k: CMA-ES trials re-run on the selection episodes.
         grid: the fixed-gain grid (None: :func:`default_grid`).
@@ -201,6 +203,7 @@ class OracleSettings:
     episodes: int = 50
     select_episodes: int = 20
     search_episodes: int = 10
+    search_metric: str = "return"
     search_budget: int = 30000
     top_k: int = 3
     grid: Grid | None = None
@@ -231,6 +234,7 @@ class OracleSettings:
                 raise OracleError("objective must name at least one metric")
         for objective in self.objectives:
             self._check_objective(objective)
+        self._check_objective(self.search_metric, "search_metric")
 
     @property
     def objectives(self) -> tuple[str, ...]:
@@ -238,14 +242,10 @@ class OracleSettings:
         return self.objective or (TASKS[self.env_id].objective,)
 
     @staticmethod
-    def _check_objective(objective: str) -> None:
-        if objective not in METRICS or objective in (
-            "mean_force",
-            "mean_contact_force",
-            "mean_stiffness",
-            "stiffness_std",
-        ):
-            raise OracleError(f"objective must be a ranked metric of {list(METRICS)}, got {objective!r}")
+    def _check_objective(objective: str, name: str = "objective") -> None:
+        ranked = [m for m in METRICS if m not in DESCRIPTIVE]
+        if objective not in ranked:
+            raise OracleError(f"{name} must be a ranked metric of {ranked}, got {objective!r}")
 
 
 def check_env_id(env_id: str) -> None:
@@ -489,7 +489,7 @@ class _Runner:
 def search_schedule(
     runner: _Runner, space: SearchSpace, start: ScheduleParams, settings: OracleSettings, fixed, groups
 ) -> tuple[pd.DataFrame, list[ScheduleParams]]:
-    """CMA-ES (optuna's CmaEsSampler, warm-started at ``start``) over ``space``, maximising the mean return on
+    """CMA-ES (optuna's CmaEsSampler, warm-started at ``start``) over ``space``, maximising ``search_metric`` on
     the search episodes until ``settings.search_budget`` env steps are spent. Returns (one row per trial:
     number, score, steps, the unit coordinates; the schedules of the rows)."""
     import optuna
@@ -519,7 +519,11 @@ def search_schedule(
         )
         steps = sum(r.steps for r in records)
         spent += steps
-        score = float(np.mean([r.rewards.sum() for r in records]))
+        if settings.search_metric == "return":
+            score = float(np.mean([r.rewards.sum() for r in records]))
+        else:
+            score = selection_score([record_metrics(r) for r in records], (settings.search_metric,))[0]
+            score = score if np.isfinite(score) else -1e9  # CMA-ES needs a finite value
         study.tell(trial, score)
         rows.append({"trial": trial.number, "score": score, "steps": steps, **x})
         schedules.append(params)
@@ -798,6 +802,7 @@ def _run(
         "episodes_per_configuration": settings.episodes,
         "select_episodes": settings.select_episodes,
         "search_episodes": settings.search_episodes,
+        "search_metric": settings.search_metric,
         "search_budget_steps": settings.search_budget,
         "top_k": settings.top_k,
         "seeds": {"evaluation": eval_seed, "selection": select_seed, "search": settings.seeds[2]},
@@ -894,7 +899,8 @@ def report_blocks(results, candidates, summary, found, grid_table, search_table)
                 f"{s['select_episodes']} selection episodes (seed {s['seeds']['selection']}): {labels[0]}. Grid: "
                 f"{steps.get('grid', 0)} env steps.",
                 f"Optimised: optuna CmaEsSampler (seed {s['sampler_seed']}, popsize {s['popsize'] or 'default'}), "
-                f"warm-started at the hand schedule, maximising the mean return over {s['search_episodes']} search "
+                f"warm-started at the hand schedule, maximising the mean {s['search_metric']} over "
+                f"{s['search_episodes']} search "
                 f"episodes (seed {s['seeds']['search']}) per trial; budget {s['search_budget_steps']} env steps, "
                 f"spent {steps.get('search', 0)} in {s['search_trials']} trials. The top {s['top_k']} trials re-run "
                 f"on the selection episodes; the best by the selection score is shown.",

@@ -223,8 +223,11 @@ def test_objectives_are_lexicographic_then_return():
 
     assert OracleSettings(UNIT_MASS).objectives == ("success",)
     assert OracleSettings(UNIT_MASS, objective="peak_force").objectives == ("peak_force",)
-    with pytest.raises(OracleError, match=r"^objective must be a ranked metric of .*, got 'mean_force'$"):
+    with pytest.raises(OracleError, match=r"^objective must be a ranked metric of \[.*\], got 'mean_force'$"):
         OracleSettings(UNIT_MASS, objective=("success", "mean_force"))
+    with pytest.raises(OracleError, match=r"^search_metric must be a ranked metric of \[.*\], got 'stiffness_std'$"):
+        OracleSettings(UNIT_MASS, search_metric="stiffness_std")
+    assert OracleSettings(UNIT_MASS, search_metric="peak_force").search_metric == "peak_force"
     rows = [{"success": 1.0, "peak_force": 20.0, "return": 5.0}, {"success": 0.0, "peak_force": 10.0, "return": 1.0}]
     # Lower peak force is better: it enters negated; the return comes last.
     assert selection_score(rows, ("success", "peak_force")) == (0.5, -15.0, 3.0)
