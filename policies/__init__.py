@@ -6,6 +6,9 @@
 * :class:`ResidualWrapper`: an agent that corrects a scripted baseline's trajectory and sets the gains.
 * :func:`rollout` / :func:`run_episode`: the one rollout loop, one :class:`EpisodeRecord` per episode (seeding rule
   :func:`episode_seed`); :func:`run_episodes`: returns, lengths and successes from it.
+* :class:`ScheduledPolicy`: a scripted baseline's trajectory with the gains of a :class:`PhaseSchedule`
+  (:func:`hand_schedule`: each contact task's hand-written one; the oracle's schedule family).
+* :func:`run_episodes`: returns, lengths and successes of a policy on one env.
 """
 
 from .agent import Agent, AgentNotFoundError, load, pretrained
@@ -13,6 +16,7 @@ from .artifacts import AgentSpec, MissingCheckpointError
 from .fixed_gains import FixedGainsPolicy, FixedGainsWrapper, gain_overrides
 from .residual import ResidualWrapper
 from .rollout import EpisodeRecord, EpisodeStats, episode_seed, rollout, run_episode, run_episodes
+from .schedules import HAND_SCHEDULES, PhaseGains, PhaseSchedule, ScheduledPolicy, ScheduleParams, hand_schedule
 from .scripted import (
     SCRIPTED_POLICIES,
     NoScriptedPolicyError,
@@ -21,6 +25,7 @@ from .scripted import (
 )
 
 __all__ = [
+    "HAND_SCHEDULES",
     "SCRIPTED_POLICIES",
     "Agent",
     "AgentNotFoundError",
@@ -31,10 +36,15 @@ __all__ = [
     "FixedGainsWrapper",
     "MissingCheckpointError",
     "NoScriptedPolicyError",
+    "PhaseGains",
+    "PhaseSchedule",
     "ResidualWrapper",
+    "ScheduleParams",
+    "ScheduledPolicy",
     "ScriptedPolicy",
     "episode_seed",
     "gain_overrides",
+    "hand_schedule",
     "load",
     "pretrained",
     "rollout",
