@@ -6,15 +6,22 @@ from typing import NamedTuple
 
 
 class EnvRegistration(NamedTuple):
-    """One row of :data:`ENVIRONMENTS`: a Gymnasium id, its string entry point and its time limit."""
+    """One row of :data:`ENVIRONMENTS`: a Gymnasium id, its string entry point, its time limit and, if it has
+    one, the entry point of its batched ``VectorEnv`` (``gym.make_vec(..., vectorization_mode="vector_entry_point")``)."""
 
     id: str
     entry_point: str
     max_episode_steps: int
+    vector_entry_point: str | None = None
 
 
 ENVIRONMENTS: tuple[EnvRegistration, ...] = (
-    EnvRegistration("impedance_gym/UnitMass-v0", "impedance_gym.envs.unit_mass_v0:UnitMassEnv", 60),
+    EnvRegistration(
+        "impedance_gym/UnitMass-v0",
+        "impedance_gym.envs.unit_mass_v0:UnitMassEnv",
+        60,
+        "impedance_gym.envs.unit_mass_v0_vector:UnitMassVectorEnv",
+    ),
     EnvRegistration("impedance_gym/Reach-v0", "impedance_gym.envs.reach_v0:ReachEnv", 100),
     EnvRegistration("impedance_gym/Door-v0", "impedance_gym.envs.door_v0:DoorEnv", 150),
     EnvRegistration("impedance_gym/Wipe-v0", "impedance_gym.envs.wipe_v0:WipeEnv", 200),
@@ -29,4 +36,9 @@ def register_envs() -> None:
 
     for row in ENVIRONMENTS:
         if row.id not in gymnasium.registry:
-            gymnasium.register(id=row.id, entry_point=row.entry_point, max_episode_steps=row.max_episode_steps)
+            gymnasium.register(
+                id=row.id,
+                entry_point=row.entry_point,
+                max_episode_steps=row.max_episode_steps,
+                vector_entry_point=row.vector_entry_point,
+            )

@@ -188,7 +188,6 @@ env step in ``env.unwrapped.substeps`` (:class:`PhysicsSample`).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any, ClassVar, NamedTuple
 
@@ -237,6 +236,37 @@ class PhysicsSample(NamedTuple):
     K: float
     B: float
     M: float
+
+
+def segment_samples(
+    weights: np.ndarray,
+    start: float | np.ndarray,
+    start_velocity: float | np.ndarray,
+    goal: float | np.ndarray,
+    goal_velocity: float | np.ndarray,
+) -> np.ndarray:
+    """``[q*, qd*, qdd*]`` at each substep of one virtual-trajectory segment, from its knots.
+
+    Args:
+        weights: the Hermite basis at the substep times, shape (n, 3, 4) (``hermite_weights`` stacked).
+        start, start_velocity, goal, goal_velocity: the knots, m and m/s: floats, or (N,) arrays for N bodies.
+
+    Returns:
+        shape (n, 3) for float knots, (n, 3, N) for (N,) knots. Written out elementwise, left to right
+        (not a matmul, whose summation order depends on the BLAS kernel), so one body and a batch of them
+        get bit-identical samples (:mod:`impedance_gym.envs.unit_mass_v0_vector`).
+    """
+    w = weights.reshape(weights.shape + (1,) * np.ndim(start))
+    return w[:, :, 0] * start + w[:, :, 1] * start_velocity + w[:, :, 2] * goal + w[:, :, 3] * goal_velocity
+
+
+def force_kernel(distance: float | np.ndarray) -> float | np.ndarray:
+    """``exp(-0.5 d^2)`` of the distance to the force band in half widths (the ``force`` reward outside the band).
+
+    ``np.exp`` for a float as for an array: math.exp and numpy's vectorised exp may differ in the last bit,
+    and the batched env must match this one bit for bit. No ``**``: it raises on overflow.
+    """
+    return np.exp(-0.5 * distance * distance)
 
 
 def _positive(name: str, value: float) -> float:
@@ -457,7 +487,7 @@ class UnitMassEnv(gym.Env):
         start, start_velocity = self._goal, self._goal_velocity
         goal = float(np.clip(start + unit[0] * self.max_increment, *VIRTUAL_RANGE))
         goal_velocity = (goal - start) / self.control_period
-        samples = self._weights @ np.array([start, start_velocity, goal, goal_velocity])  # (n, 3)
+        samples = segment_samples(self._weights, start, start_velocity, goal, goal_velocity)  # (n, 3)
         positions, velocities, accelerations = (samples[:, j : j + 1] for j in range(3))
 
         k, b, m = float(gains.stiffness[0, 0]), float(gains.damping[0, 0]), float(gains.inertia[0, 0])
@@ -492,7 +522,7 @@ class UnitMassEnv(gym.Env):
             force_max = max(force_max, force)
             if force < low or force > high:
                 distance = (low - force if force < low else force - high) / half_width
-                kernel_sum += math.exp(-0.5 * distance * distance)  # no ** here: it raises on overflow
+                kernel_sum += force_kernel(distance)
                 hold = 0.0
             else:
                 kernel_sum += 1.0
