@@ -7,7 +7,8 @@ from typing import NamedTuple
 
 class EnvRegistration(NamedTuple):
     """One row of :data:`ENVIRONMENTS`: a Gymnasium id, its string entry point, its time limit and, if it has
-    one, the entry point of its batched ``VectorEnv`` (``gym.make_vec(..., vectorization_mode="vector_entry_point")``)."""
+    one, the entry point of its batched ``VectorEnv``
+    (``gym.make_vec(..., vectorization_mode="vector_entry_point")``)."""
 
     id: str
     entry_point: str

@@ -382,17 +382,19 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
             info = self._infos(stepped, terms)
             self._needs_reset = done
             return self._observations(), reward, terminated, truncated, info
-        # SAME_STEP: the last observation and info go to info["final_obs"] / info["final_info"].
+        # SAME_STEP: the ended bodies are reset now; their last observation and info go to info["final_obs"]
+        # and info["final_info"], and the top-level info describes the new episode (as SyncVectorEnv does).
         obs, info = self._observations(), self._infos(stepped, terms)
         if done.any():
             final_obs = np.empty(self.num_envs, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs[i] = obs[i].copy()
+            final_info = info
             self._reset_bodies(done)
-            reset_obs = self._observations()
-            obs[done] = reset_obs[done]
+            obs = self._observations()
+            info = self._infos(~done, terms)
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
-            info["final_info"], info["_final_info"] = {k2: v for k2, v in info.items()}, done.copy()
+            info["final_info"], info["_final_info"] = final_info, done.copy()
         return obs, reward, terminated, truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:
