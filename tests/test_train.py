@@ -21,14 +21,23 @@ from impedance_gym.envs import ENVIRONMENTS
 from impedance_gym.policies.artifacts import algo_class, env_wrappers, read_snapshot
 from impedance_gym.train import config as config_module
 from impedance_gym.train.algos import algo_kwargs, normalize_kwargs
-from impedance_gym.train.config import ALGOS, RunSettings, read_config, read_hyperparams_file, resolve_config
+from impedance_gym.train.config import (
+    ALGOS,
+    RunSettings,
+    default_algo,
+    read_config,
+    read_hyperparams_file,
+    resolve_config,
+)
 from impedance_gym.train.exceptions import (
     ConfigMismatchError,
     GainsModeError,
     HyperparamsNotFoundError,
     InvalidHyperparamsError,
     MissingCheckpointError,
+    NoDefaultAlgoError,
     RunExistsError,
+    ThreadSettingsError,
     UnknownAlgoError,
     UnknownEnvError,
 )
@@ -40,9 +49,6 @@ UNIT_MASS = "impedance_gym/UnitMass-v0"
 PNG = b"\x89PNG\r\n\x1a\n"
 TINY_PPO = {"n_steps": 128, "batch_size": 64, "n_epochs": 1}
 QUIET = {"eval_freq": 0, "checkpoint_freq": 0}
-
-
-
 
 
 def shipped_files() -> list[tuple[str, str]]:
@@ -95,7 +101,8 @@ def test_resolve_config_applies_overrides_and_the_gains_mode():
     assert config.hyperparams["n_envs"] == 3 and config.hyperparams["env_kwargs"] == config.env_kwargs
     assert config.run.eval_freq == 100 and config.run.checkpoint_freq == 20000  # the rest from the YAML
     defaults = resolve_config(UNIT_MASS, "ppo")
-    assert defaults.steps == 60000 and defaults.n_envs == 2 and defaults.gains == "variable_kd"
+    assert defaults.steps == 100_000 and defaults.n_envs == 16 and defaults.gains == "variable_kd"
+    assert defaults.run.vec_env == "vector"
 
 
 def test_bad_input_raises_typed_errors_with_exact_messages(monkeypatch):
@@ -122,6 +129,116 @@ def test_bad_input_raises_typed_errors_with_exact_messages(monkeypatch):
     ) as error:
         resolve_config("impedance_gym/NoYaml-v0", "sac")
     assert isinstance(error.value, FileNotFoundError)
+
+
+CONTACT_TASKS = ("impedance_gym/PegInHole-v0", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0")
+
+
+@pytest.mark.parametrize(("env_id", "algo"), [(UNIT_MASS, "ppo")] + [(task, "ppo") for task in CONTACT_TASKS])
+def test_each_task_has_one_default_algorithm_and_a_config_without_algo_uses_it(env_id, algo):
+    assert default_algo(env_id) == algo
+    config = resolve_config(env_id)
+    assert config.algo == algo and config.hyperparams_file.endswith(f"{env_id.split('/')[1]}/{algo}.yml")
+    if env_id != UNIT_MASS:  # the robosuite agents learn residually on the scripted baseline
+        assert "impedance_gym.policies.ResidualWrapper" in str(config.hyperparams["env_wrapper"])
+
+
+def _yaml_folder(tmp_path, files):
+    folder = tmp_path / "hyperparams" / "UnitMass-v0"
+    folder.mkdir(parents=True)
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    return folder
+
+
+def test_no_default_or_two_defaults_are_typed_errors(monkeypatch, tmp_path):
+    entry = "hyperparams: {n_timesteps: 10, policy: MlpPolicy}\n"
+    folder = _yaml_folder(tmp_path, {"ppo.yml": entry, "sac.yml": entry})
+    monkeypatch.setattr(config_module, "hyperparams_folder", lambda env_id: folder)
+    with pytest.raises(
+        NoDefaultAlgoError,
+        match=rf"^no default algorithm for {UNIT_MASS}: no YAML in {folder} says 'default: true' "
+        r"\(files: \['ppo.yml', 'sac.yml'\]\); pass --algo$",
+    ) as error:
+        resolve_config(UNIT_MASS)
+    assert isinstance(error.value, ValueError)
+    (folder / "ppo.yml").write_text("default: true\n" + entry)
+    (folder / "sac.yml").write_text("default: true\n" + entry)
+    with pytest.raises(
+        InvalidHyperparamsError, match=r"several files say 'default: true': \['ppo', 'sac'\]; exactly one may$"
+    ):
+        default_algo(UNIT_MASS)
+    (folder / "sac.yml").write_text("default: yes please\n" + entry)
+    with pytest.raises(InvalidHyperparamsError, match=r"sac.yml: default must be true or false, got 'yes please'$"):
+        default_algo(UNIT_MASS)
+
+
+def test_thread_settings_that_cannot_be_honoured_are_a_typed_error(monkeypatch):
+    monkeypatch.setattr(config_module, "available_cpus", lambda: 2)
+    with pytest.raises(
+        ThreadSettingsError, match=r"^torch_threads=3 cannot be honoured: this process may run on 2 CPUs$"
+    ) as error:
+        resolve_config(UNIT_MASS, run={"torch_threads": 3})
+    assert isinstance(error.value, ValueError)
+    assert resolve_config(UNIT_MASS, run={"torch_threads": 2}).run.torch_threads == 2
+
+
+def test_bad_algo_default_or_threads_fail_before_any_env_is_built(monkeypatch, tmp_path, capsys):
+    from impedance_gym.cli import main
+
+    def no_env(*args, **kwargs):
+        raise AssertionError("an env was built")
+
+    monkeypatch.setattr(gym, "make", no_env)
+    monkeypatch.setattr(gym, "make_vec", no_env)
+    monkeypatch.setattr(config_module, "available_cpus", lambda: 2)
+    entry = "hyperparams: {n_timesteps: 10, policy: MlpPolicy}\n"
+    folder = _yaml_folder(tmp_path, {"ppo.yml": entry})
+    cases = [
+        (["--env", UNIT_MASS, "--algo", "dqn"], "unknown algo 'dqn'; choose one of ['ppo', 'sac', 'td3']"),
+        (
+            ["--env", UNIT_MASS, "--torch-threads", "8"],
+            "torch_threads=8 cannot be honoured: this process may run on 2 CPUs",
+        ),
+        (["--env", UNIT_MASS, "--seeds", "0", "1", "--algo", "dqn"], "unknown algo 'dqn'"),
+    ]
+    for args, message in cases:
+        assert main(["train", *args, "--out", str(tmp_path / "run")]) == 2, args
+        err = capsys.readouterr().err
+        assert err.startswith("impedance-gym train: error: ") and message in err, (args, err)
+    saved = resolve_config(UNIT_MASS, run={"torch_threads": 2})
+    monkeypatch.setattr(config_module, "hyperparams_folder", lambda env_id: folder)
+    assert main(["train", "--env", UNIT_MASS, "--out", str(tmp_path / "run")]) == 2
+    assert "no default algorithm for impedance_gym/UnitMass-v0" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+    # train() checks the threads of a saved configuration too (it may come from a bigger machine).
+    monkeypatch.setattr(config_module, "available_cpus", lambda: 1)
+    with pytest.raises(ThreadSettingsError):
+        train(saved, tmp_path / "saved", verbose=0)
+    assert not (tmp_path / "saved").exists()
+
+
+def test_vector_vec_env_needs_a_vector_entry_point_and_no_env_wrapper():
+    with pytest.raises(
+        InvalidHyperparamsError,
+        match=r"vec_env 'vector' needs a vector entry point, and impedance_gym/Reach-v0 has none$",
+    ):
+        resolve_config("impedance_gym/Reach-v0", "ppo", run={"vec_env": "vector"})
+    with pytest.raises(InvalidHyperparamsError, match=r"vec_env 'vector' cannot apply env_wrapper"):
+        resolve_config(
+            UNIT_MASS, "ppo", hyperparams={"env_wrapper": "gymnasium.wrappers.ClipAction"}, run={"vec_env": "vector"}
+        )
+
+
+def test_unit_mass_trains_on_its_batched_vector_env(tmp_path):
+    config = resolve_config(UNIT_MASS, steps=2048, hyperparams={"n_epochs": 1}, run=QUIET)
+    assert config.run.vec_env == "vector" and config.n_envs == 16
+    result = train(config, tmp_path / "vector", verbose=0)
+    assert result.timesteps == 2048
+    lines = (tmp_path / "vector" / "monitor" / "vector.monitor.csv").read_text().splitlines()
+    assert lines[1] == "r,l,t,is_success"
+    episodes = [line.split(",") for line in lines[2:]]
+    assert len(episodes) >= 16 and all(1 <= int(length) <= 60 for _, length, *_ in episodes)
 
 
 def test_rl_zoo_keys_are_read_as_rl_zoo_reads_them():
@@ -233,7 +350,9 @@ def test_training_envs_are_subprocesses_or_not_as_configured():
             venv.close()
     eval_env = make_eval_env(config)
     assert isinstance(eval_env, VecNormalize) and not eval_env.training and not eval_env.norm_reward
-    with pytest.raises(InvalidHyperparamsError, match=r"^run setting vec_env must be one of \['subproc', 'dummy'\]"):
+    with pytest.raises(
+        InvalidHyperparamsError, match=r"^run setting vec_env must be one of \['subproc', 'dummy', 'vector'\]"
+    ):
         resolve_config(UNIT_MASS, "ppo", run={"vec_env": "threads"})
 
 
@@ -295,7 +414,7 @@ def test_cli_bad_input_fails_with_exit_2_and_one_clear_line(tmp_path, capsys):
         (["--env", UNIT_MASS, "--algo", "a2c"], "unknown algo 'a2c'"),
         (["--env", UNIT_MASS, "--algo", "ppo", "--gains", "stiff"], "gains must be one of"),
         (["--resume"], f"cannot resume: no run configuration: {tmp_path}/config.yaml does not exist"),
-        ([], "--env and --algo are required (unless --resume or --export)"),
+        ([], "--env is required (unless --resume or --export)"),
         (["--export", "x"], f"not a run directory (no config.yaml): {tmp_path}/config.yaml does not exist"),
     ]
     for args, message in cases:
@@ -317,6 +436,8 @@ def test_sigkill_loses_at_most_one_checkpoint_interval_and_resume_completes(tmp_
         str(total),
         "--n-envs",
         "1",
+        "--vec-env",
+        "dummy",  # one Monitor file per env, which the test counts
         "--seed",
         "2",
         "--hyperparams",
@@ -544,6 +665,7 @@ def test_rl_zoo3_trains_with_the_shipped_hyperparameters(tmp_path):
             "0",
             "-params",
             "n_steps:128",
+            "n_envs:2",
             "batch_size:64",
             "n_epochs:1",
             "--env-kwargs",
@@ -567,9 +689,6 @@ LEARNING_STEPS = 50_000
 MARGIN_OVER_BASELINE = 5.0  # return; the baseline scores about 41 and the learned policy about 52 (seeds 0-2)
 MARGIN_OVER_RANDOM = 50.0  # return; random actions score about -28
 SUCCESS_GAIN = 0.1  # success rate; the baseline succeeds in about 45 % of the episodes, the learned policy in 56-100 %
-
-
-
 
 
 @pytest.mark.slow

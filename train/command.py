@@ -21,7 +21,8 @@ and provenance.json (git commit, package versions) beside its checkpoints, best 
 evaluations and TensorBoard logs.
 
   one run:    impedance-gym train --env ID --algo ALGO --gains MODE --seed S --steps N --n-envs K --out DIR
-              (add --resume to continue DIR's last checkpoint)
+              (without --algo: the env's default, the YAML that says 'default: true';
+              add --resume to continue DIR's last checkpoint)
   many runs:  --seeds 0 1 2 and/or several --gains launch one job per (gains, seed) into
               DIR/<gains>_seed<S>/ (--launcher local, the default, or ray); summary in DIR/jobs.json
   export:     impedance-gym train --export NAME --out RUN_DIR ships the run as policies/pretrained/NAME/
@@ -47,7 +48,11 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``impedance-gym train``."""
     run = parser.add_argument_group("the run")
     run.add_argument("--env", metavar="ID", help="environment id, e.g. impedance_gym/UnitMass-v0")
-    run.add_argument("--algo", metavar="ALGO", help=f"one of {', '.join(ALGO_CHOICES)}")
+    run.add_argument(
+        "--algo",
+        metavar="ALGO",
+        help=f"one of {', '.join(ALGO_CHOICES)} (default: the env's, the YAML that says 'default: true')",
+    )
     run.add_argument(
         "--gains",
         nargs="+",
@@ -82,7 +87,15 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--eval-freq", type=int, default=None, help="steps between evaluations (0: none)")
     run.add_argument("--n-eval-episodes", type=int, default=None, help="episodes per evaluation")
     run.add_argument("--checkpoint-freq", type=int, default=None, help="steps between checkpoints (0: none)")
-    run.add_argument("--vec-env", choices=("subproc", "dummy"), default=None, help="vectorisation (default: YAML)")
+    run.add_argument(
+        "--vec-env",
+        choices=("subproc", "dummy", "vector"),
+        default=None,
+        help="vectorisation; vector: the env's own batched VectorEnv (UnitMass-v0) (default: YAML)",
+    )
+    run.add_argument(
+        "--torch-threads", type=int, default=None, help="torch intra-op threads, at most the CPUs (default: YAML, 1)"
+    )
     bar = run.add_mutually_exclusive_group()
     bar.add_argument(
         "--progress-bar",
@@ -120,6 +133,7 @@ def _run_settings(args: argparse.Namespace) -> dict[str, int | str]:
         "n_eval_episodes": args.n_eval_episodes,
         "checkpoint_freq": args.checkpoint_freq,
         "vec_env": args.vec_env,
+        "torch_threads": args.torch_threads,
     }
     return {key: value for key, value in names.items() if value is not None}
 
@@ -138,6 +152,7 @@ def job_argv(args: argparse.Namespace, gains: str | None, seed: int | None, out:
         ("--n-eval-episodes", args.n_eval_episodes),
         ("--checkpoint-freq", args.checkpoint_freq),
         ("--vec-env", args.vec_env),
+        ("--torch-threads", args.torch_threads),
     ):
         if value is not None:
             argv += [flag, str(value)]
@@ -260,8 +275,8 @@ def run_train_command(args: argparse.Namespace) -> int:
     try:
         if args.export is not None:
             return _export(args)
-        if not args.resume and (args.env is None or args.algo is None):
-            return _fail("--env and --algo are required (unless --resume or --export)")
+        if not args.resume and args.env is None:
+            return _fail("--env is required (unless --resume or --export)")
         return _launch(args) if many else _single(args)
     except (TrainingError, AgentArtifactError, FileExistsError) as error:
         return _fail(str(error))

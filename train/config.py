@@ -13,6 +13,9 @@ so setuptools does not mistake them for packages.) Each file has two sections:
   the same entry (:mod:`impedance_gym.train.zoo`), so both trainers agree.
 * ``run``: ``impedance-gym train``'s own settings (:class:`RunSettings`).
 
+and optionally ``default: true``: exactly one file per environment carries it, and its algorithm is the
+environment's default (``impedance-gym train --env ID`` without ``--algo``; :func:`default_algo`).
+
 A run's configuration (:class:`TrainConfig`) is these, resolved and with the
 command line's overrides applied; it is written beside the run's outputs.
 """
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -35,6 +39,8 @@ from .exceptions import (
     GainsModeError,
     HyperparamsNotFoundError,
     InvalidHyperparamsError,
+    NoDefaultAlgoError,
+    ThreadSettingsError,
     UnknownAlgoError,
     UnknownEnvError,
 )
@@ -42,8 +48,12 @@ from .exceptions import (
 HYPERPARAMS_DIR = "hyperparams"
 """Folder of the hyperparameter YAMLs inside the ``impedance_gym.train`` package."""
 
-VEC_ENVS = ("subproc", "dummy")
-"""Vectorisation of the training envs (``RunSettings.vec_env``)."""
+VEC_ENVS = ("subproc", "dummy", "vector")
+"""Vectorisation of the training envs (``RunSettings.vec_env``); ``"vector"`` is the env's own batched
+``VectorEnv`` (``gym.make_vec(..., vectorization_mode="vector_entry_point")``), for ids that register one."""
+
+SECTIONS = ("hyperparams", "run", "default")
+"""Top-level keys of a hyperparameter YAML."""
 
 ZOO_ONLY_KEYS = frozenset({"frame_stack", "callback", "vec_env_wrapper"})
 """rl-zoo3 keys this trainer does not implement (a file that uses them is rejected, not half-honoured)."""
@@ -62,10 +72,12 @@ class RunSettings:
         checkpoint_freq: write a checkpoint every this many steps (0: never); a
             run killed with SIGKILL loses at most this many steps.
         keep_checkpoints: checkpoints kept on disk (the oldest are deleted).
-        torch_threads: torch intra-op threads (small MLPs run fastest on 1).
+        torch_threads: torch intra-op threads (small MLPs run fastest on 1); at most the CPUs this
+            process may run on (:func:`check_threads`).
         device: torch device of the algorithm.
-        vec_env: ``"subproc"`` (one process per env when n_envs > 1) or ``"dummy"`` (all in this process:
-            faster for cheap envs such as UnitMass, where the pipes cost more than the physics).
+        vec_env: ``"subproc"`` (one process per env when n_envs > 1), ``"dummy"`` (all in this process:
+            faster for cheap envs, where the pipes cost more than the physics) or ``"vector"`` (the env's
+            own numpy-batched VectorEnv, for ids that register one: UnitMass-v0).
     """
 
     eval_freq: int = 10_000
@@ -100,6 +112,27 @@ class RunSettings:
 def _check_int(name: str, value: object, minimum: int) -> None:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise InvalidHyperparamsError(f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the platform has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def check_threads(settings: RunSettings) -> RunSettings:
+    """``settings`` if its thread count can be honoured here, else :class:`ThreadSettingsError`.
+
+    torch would silently oversubscribe the cores with more intra-op threads than CPUs (and slow every
+    env process down with it); the error says so before any env is built.
+    """
+    cpus = available_cpus()
+    if settings.torch_threads > cpus:
+        raise ThreadSettingsError(
+            f"torch_threads={settings.torch_threads} cannot be honoured: this process may run on {cpus} CPUs"
+        )
+    return settings
 
 
 def env_ids() -> tuple[str, ...]:
@@ -153,12 +186,10 @@ def read_hyperparams_file(env_id: str, algo: str) -> tuple[dict[str, Any], dict[
     location = str(resource)
     if not resource.is_file():
         raise HyperparamsNotFoundError(env_id, algo, location)
-    content = yaml.safe_load(resource.read_text(encoding="utf-8"))
-    if not isinstance(content, dict) or not isinstance(content.get("hyperparams"), dict):
-        raise InvalidHyperparamsError(f"{location}: expected a mapping with a 'hyperparams' section")
-    unknown = sorted(set(content) - {"hyperparams", "run"})
+    content = _load_yaml(resource, location)
+    unknown = sorted(set(content) - set(SECTIONS))
     if unknown:
-        raise InvalidHyperparamsError(f"{location}: unknown sections {unknown}; valid ones are ['hyperparams', 'run']")
+        raise InvalidHyperparamsError(f"{location}: unknown sections {unknown}; valid ones are {list(SECTIONS)}")
     hyperparams = content["hyperparams"]
     for key in ("n_timesteps", "policy"):
         if key not in hyperparams:
@@ -167,6 +198,43 @@ def read_hyperparams_file(env_id: str, algo: str) -> tuple[dict[str, Any], dict[
     if used:
         raise InvalidHyperparamsError(f"{location}: rl-zoo3 keys {used} are not supported by impedance-gym train")
     return hyperparams, dict(content.get("run") or {}), location
+
+
+def _load_yaml(resource: Any, location: str) -> dict[str, Any]:
+    content = yaml.safe_load(resource.read_text(encoding="utf-8"))
+    if not isinstance(content, dict) or not isinstance(content.get("hyperparams"), dict):
+        raise InvalidHyperparamsError(f"{location}: expected a mapping with a 'hyperparams' section")
+    if not isinstance(content.get("default", False), bool):
+        raise InvalidHyperparamsError(f"{location}: default must be true or false, got {content['default']!r}")
+    return content
+
+
+def hyperparams_folder(env_id: str) -> Any:
+    """The folder (an ``importlib.resources`` Traversable) of the shipped YAMLs of ``env_id``."""
+    return resources.files("impedance_gym.train").joinpath(HYPERPARAMS_DIR).joinpath(env_name(env_id))
+
+
+def default_algo(env_id: str) -> str:
+    """The algorithm whose YAML for ``env_id`` says ``default: true``.
+
+    Raises:
+        UnknownEnvError: bad id.
+        NoDefaultAlgoError: no shipped YAML of ``env_id`` says ``default: true``.
+        InvalidHyperparamsError: more than one does, or a file is malformed.
+    """
+    env_id = check_env_id(env_id)
+    folder = hyperparams_folder(env_id)
+    files = (
+        sorted((f for f in folder.iterdir() if f.name.endswith(".yml")), key=lambda f: f.name)
+        if folder.is_dir()
+        else []
+    )
+    marked = [f.name[: -len(".yml")] for f in files if _load_yaml(f, str(f)).get("default", False)]
+    if len(marked) > 1:
+        raise InvalidHyperparamsError(f"{folder}: several files say 'default: true': {marked}; exactly one may")
+    if not marked:
+        raise NoDefaultAlgoError(env_id, str(folder), [f.name for f in files])
+    return check_algo(marked[0])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,7 +281,7 @@ class TrainConfig:
 
 def resolve_config(
     env_id: str,
-    algo: str,
+    algo: str | None = None,
     gains: str = "variable_kd",
     seed: int = 0,
     steps: int | None = None,
@@ -225,7 +293,8 @@ def resolve_config(
     """The configuration of one run: the shipped YAML with these overrides.
 
     Args:
-        env_id, algo, gains: see :class:`TrainConfig`.
+        env_id, gains: see :class:`TrainConfig`.
+        algo: one of :data:`ALGOS`; None takes the environment's default (:func:`default_algo`).
         seed: integer seed.
         steps: total environment steps; None takes the YAML's ``n_timesteps``.
         n_envs: None takes the YAML's ``n_envs`` (default 1).
@@ -234,9 +303,12 @@ def resolve_config(
         run: merged over the YAML's ``run`` section.
 
     Raises:
-        UnknownEnvError, UnknownAlgoError, GainsModeError, HyperparamsNotFoundError, InvalidHyperparamsError.
+        UnknownEnvError, UnknownAlgoError, GainsModeError, HyperparamsNotFoundError, InvalidHyperparamsError,
+        NoDefaultAlgoError, ThreadSettingsError.
     """
-    env_id, algo, gains = check_env_id(env_id), check_algo(algo), check_gains(gains)
+    env_id = check_env_id(env_id)
+    algo = default_algo(env_id) if algo is None else check_algo(algo)
+    gains = check_gains(gains)
     file_hyperparams, file_run, location = read_hyperparams_file(env_id, algo)
     merged = {**copy.deepcopy(file_hyperparams), **copy.deepcopy(dict(hyperparams or {}))}
     if "env_kwargs" in (hyperparams or {}) and "gains" in (hyperparams or {})["env_kwargs"]:
@@ -248,7 +320,9 @@ def resolve_config(
     _check_int("steps", steps, minimum=1)
     _check_int("n_envs", n_envs, minimum=1)
     merged.update(n_timesteps=steps, n_envs=n_envs, env_kwargs=kwargs)
-    settings = RunSettings.from_mapping({**file_run, **dict(run or {})}, location)
+    settings = check_threads(RunSettings.from_mapping({**file_run, **dict(run or {})}, location))
+    if settings.vec_env == "vector":
+        check_vector_env(env_id, merged, location)
     return TrainConfig(
         env_id=env_id,
         algo=algo,
@@ -261,6 +335,20 @@ def resolve_config(
         run=settings,
         hyperparams_file=location,
     )
+
+
+def check_vector_env(env_id: str, hyperparams: Mapping[str, Any], where: str) -> None:
+    """:class:`InvalidHyperparamsError` unless ``env_id`` registers a vector entry point and ``hyperparams``
+    ask for no per-env wrapper (a ``VectorEnv`` steps all its envs in one call: there is no single env to wrap)."""
+    import gymnasium
+
+    from ..envs import register_envs
+
+    register_envs()
+    if gymnasium.spec(env_id).vector_entry_point is None:
+        raise InvalidHyperparamsError(f"{where}: vec_env 'vector' needs a vector entry point, and {env_id} has none")
+    if hyperparams.get("env_wrapper"):
+        raise InvalidHyperparamsError(f"{where}: vec_env 'vector' cannot apply env_wrapper (no single env to wrap)")
 
 
 def read_config(path: Path) -> TrainConfig:

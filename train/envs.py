@@ -44,7 +44,8 @@ def env_factory(config: TrainConfig, monitor_file: Path | None = None) -> Callab
 
 def make_training_env(config: TrainConfig, monitor_dir: Path | None, normalize_stats: Path | None = None):
     """The training VecEnv: ``n_envs`` Monitors (SubprocVecEnv if n_envs > 1 and ``run.vec_env`` is ``"subproc"``,
-    else DummyVecEnv), then VecNormalize if configured.
+    else DummyVecEnv; or the env's batched VectorEnv under one VecMonitor, ``monitor/vector.monitor.csv``,
+    if it is ``"vector"``), then VecNormalize if configured.
 
     Args:
         config: the run.
@@ -55,13 +56,18 @@ def make_training_env(config: TrainConfig, monitor_dir: Path | None, normalize_s
 
     if monitor_dir is not None:
         monitor_dir.mkdir(parents=True, exist_ok=True)
-    factories = [
-        env_factory(config, None if monitor_dir is None else monitor_dir / f"env{i}") for i in range(config.n_envs)
-    ]
-    subproc = config.n_envs > 1 and config.run.vec_env == "subproc"
-    venv = SubprocVecEnv(factories) if subproc else DummyVecEnv(factories)
-    if monitor_dir is None:
-        venv = VecMonitor(venv, info_keywords=MONITOR_KEYWORDS)
+    if config.run.vec_env == "vector":
+        venv = VecMonitor(
+            make_vector_env(config), None if monitor_dir is None else str(monitor_dir / "vector"), MONITOR_KEYWORDS
+        )
+    else:
+        factories = [
+            env_factory(config, None if monitor_dir is None else monitor_dir / f"env{i}") for i in range(config.n_envs)
+        ]
+        subproc = config.n_envs > 1 and config.run.vec_env == "subproc"
+        venv = SubprocVecEnv(factories) if subproc else DummyVecEnv(factories)
+        if monitor_dir is None:
+            venv = VecMonitor(venv, info_keywords=MONITOR_KEYWORDS)
     kwargs = normalize_kwargs(config.hyperparams)
     if kwargs is None:
         return venv
@@ -70,6 +76,23 @@ def make_training_env(config: TrainConfig, monitor_dir: Path | None, normalize_s
         venv.training = True
         return venv
     return VecNormalize(venv, **kwargs)
+
+
+def make_vector_env(config: TrainConfig):
+    """The env's own batched VectorEnv of ``config.n_envs`` envs, as a stable-baselines3 VecEnv
+    (:class:`~impedance_gym.train.vector_adapter.VectorEnvAdapter`)."""
+    from gymnasium.vector import AutoresetMode
+
+    venv = gym.make_vec(
+        config.env_id,
+        num_envs=config.n_envs,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=AutoresetMode.SAME_STEP,  # SB3 resets in the step that ends an episode
+        **config.env_kwargs,
+    )
+    from .vector_adapter import VectorEnvAdapter
+
+    return VectorEnvAdapter(venv)
 
 
 def make_eval_env(config: TrainConfig):

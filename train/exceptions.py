@@ -19,7 +19,9 @@ __all__ = [
     "HyperparamsNotFoundError",
     "InvalidHyperparamsError",
     "MissingCheckpointError",
+    "NoDefaultAlgoError",
     "RunExistsError",
+    "ThreadSettingsError",
     "TrainingError",
     "UnknownAlgoError",
     "UnknownEnvError",
@@ -44,6 +46,21 @@ class UnknownAlgoError(TrainingError, ValueError):
     def __init__(self, algo: str, known: Iterable[str]) -> None:
         self.algo = algo
         super().__init__(f"unknown algo {algo!r}; choose one of {sorted(known)}")
+
+
+class NoDefaultAlgoError(TrainingError, ValueError):
+    """``--algo`` was left out and no hyperparameter YAML of the environment says ``default: true``."""
+
+    def __init__(self, env_id: str, folder: str, files: Iterable[str]) -> None:
+        self.env_id, self.folder = env_id, folder
+        super().__init__(
+            f"no default algorithm for {env_id}: no YAML in {folder} says 'default: true' "
+            f"(files: {sorted(files)}); pass --algo"
+        )
+
+
+class ThreadSettingsError(TrainingError, ValueError):
+    """The run's thread settings cannot be honoured on this machine."""
 
 
 class GainsModeError(TrainingError, ValueError):

@@ -37,7 +37,7 @@ from .callbacks import (
     save_snapshot,
     write_json,
 )
-from .config import TrainConfig, read_config, write_yaml
+from .config import TrainConfig, check_threads, read_config, write_yaml
 from .envs import make_eval_env, make_training_env
 from .exceptions import (
     ConfigMismatchError,
@@ -171,6 +171,7 @@ def train(
 
     Raises:
         RunExistsError: ``out`` already holds a run and ``resume`` is False.
+        ThreadSettingsError: ``config.run.torch_threads`` exceeds the CPUs this process may use.
         MissingCheckpointError: ``resume`` and there is no checkpoint.
         InvalidHyperparamsError: the algorithm rejects a hyperparameter.
     """
@@ -178,6 +179,7 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.utils import set_random_seed
 
+    check_threads(config.run)  # before anything is built (a saved config may come from a bigger machine)
     layout = RunLayout(Path(out))
     pointer = None
     if resume:
