@@ -15,8 +15,9 @@ takes (the rest is the law, robosuite's per-policy-step bookkeeping and the env'
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -259,5 +260,253 @@ def run_env_bench(steps: int = 100, rounds: int = 5, ids: list[str] | None = Non
         f"Environment steps/s (20 Hz policy, 500 Hz law and physics), median of {rounds} interleaved rounds "
         f"of {steps} random steps; Cartesian variable_kd law, F/T feedback."
     )
+    print(table)
+    return table
+
+
+# -- training throughput (``--train``) -----------------------------------------------------------
+
+CONTACT_TASKS = ("impedance_gym/PegInHole-v0", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0")
+"""The robosuite contact tasks whose default training configuration ``--train`` measures."""
+TRAIN_GAINS = ("variable_kd", "fixed")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainRate:
+    """Steady-state throughput of one training configuration.
+
+    Attributes:
+        steps_per_second: environment steps (summed over the envs) per wall-clock second.
+        learner_share: fraction of that wall-clock spent in the algorithm's ``train()`` (gradient updates).
+        steps: environment steps in the timed window.
+        seconds: wall-clock length of the timed window, s.
+    """
+
+    steps_per_second: float
+    learner_share: float
+    steps: int
+    seconds: float
+
+
+class _RandomStepper:
+    """One env of ``env_id`` stepping uniformly random actions, resetting at episode ends (for rate probes)."""
+
+    def __init__(self, env_id: str, gains: str, seed: int = 0) -> None:
+        import gymnasium as gym
+
+        from .envs import register_envs
+
+        register_envs()
+        self.env = gym.make(env_id, gains=gains)
+        self.env.reset(seed=seed)
+        self.env.action_space.seed(seed)
+
+    def run(self, steps: int) -> float:
+        """Step ``steps`` times; return the wall-clock seconds it took."""
+        env = self.env
+        start = time.perf_counter()
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            if terminated or truncated:
+                env.reset()
+        return time.perf_counter() - start
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def env_rate(env_id: str, gains: str, steps: int = 300, seed: int = 0) -> float:
+    """Wall-clock steps/s of one env in this process stepping uniformly random actions."""
+    stepper = _RandomStepper(env_id, gains, seed)
+    try:
+        stepper.run(5)  # warm-up
+        return steps / stepper.run(steps)
+    finally:
+        stepper.close()
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainBench:
+    """One row of ``bench --train``: a training configuration beside one env process, measured interleaved.
+
+    Attributes:
+        env_steps_per_second: one env process stepping random actions (wall clock), over the probes.
+        train: the training throughput over the same period (probes excluded).
+    """
+
+    env_steps_per_second: float
+    train: TrainRate
+
+    @property
+    def ratio(self) -> float:
+        return self.train.steps_per_second / self.env_steps_per_second
+
+
+def training_rate(
+    config, skip: int, measure: int, probe_env: bool = False, probe_steps: int = 40, probe_every: float = 10.0
+):
+    """Steady-state training throughput of ``config`` (a :class:`~impedance_gym.train.config.TrainConfig`).
+
+    The run trains ``skip + measure`` steps without evaluations, checkpoints or files. Time is read at the
+    start of every rollout (each ``train_freq`` cycle of an off-policy algorithm, each ``n_steps`` rollout of
+    PPO), so the window runs from the first rollout start at or after ``skip`` steps (past ``learning_starts``:
+    start-up, imports and the random warm-up are excluded) to the end; the learner's share is the time spent
+    in ``model.train()`` within that window.
+
+    With ``probe_env``, one more env of the same id and gains mode steps ``probe_steps`` random actions in
+    this process every ``probe_every`` seconds of the window (at a rollout start, while the training envs
+    wait), so the env rate is measured under the same load as the training; the probes' time is left out of
+    the training's. Returns a :class:`TrainBench` then, else a :class:`TrainRate`.
+    """
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from .policies.artifacts import algo_class
+    from .train.algos import algo_kwargs
+    from .train.envs import make_training_env
+
+    torch.set_num_threads(config.run.torch_threads)
+    stepper = _RandomStepper(config.env_id, config.gains, config.seed + 7) if probe_env else None
+    venv = make_training_env(config, None)
+    probes = {"seconds": 0.0, "steps": 0, "last": -math.inf}
+    try:
+        kwargs = algo_kwargs(config.hyperparams, venv.action_space)
+        model = algo_class(config.algo)(env=venv, seed=config.seed, device=config.run.device, **kwargs)
+        learner = [0.0]
+        update = model.train
+
+        def timed_train(*args, **kw):
+            began = time.perf_counter()
+            try:
+                return update(*args, **kw)
+            finally:
+                learner[0] += time.perf_counter() - began
+
+        model.train = timed_train
+        marks: list[tuple[int, float, float, float]] = []
+
+        class Marks(BaseCallback):
+            def _on_rollout_start(self) -> None:
+                now = time.perf_counter()
+                if stepper is not None and self.num_timesteps >= skip and now - probes["last"] >= probe_every:
+                    probes["seconds"] += stepper.run(probe_steps)
+                    probes["steps"] += probe_steps
+                    probes["last"] = time.perf_counter()
+                marks.append((self.num_timesteps, time.perf_counter(), learner[0], probes["seconds"]))
+
+            def _on_step(self) -> bool:
+                return True
+
+        if stepper is not None:
+            stepper.run(5)  # warm-up
+        model.learn(total_timesteps=skip + measure, callback=Marks())
+        marks.append((model.num_timesteps, time.perf_counter(), learner[0], probes["seconds"]))
+    finally:
+        venv.close()
+        if stepper is not None:
+            stepper.close()
+    first = next(m for m in marks if m[0] >= skip)
+    last = marks[-1]
+    seconds = (last[1] - first[1]) - (last[3] - first[3])
+    steps = last[0] - first[0]
+    rate = TrainRate(steps / seconds, (last[2] - first[2]) / seconds, steps, seconds)
+    if stepper is None:
+        return rate
+    return TrainBench(probes["steps"] / probes["seconds"], rate)
+
+
+def train_bench(
+    ids: Sequence[str] = CONTACT_TASKS, gains_modes: Sequence[str] = TRAIN_GAINS, skip: int = 1500, measure: int = 3000
+) -> list[tuple[str, str, str, TrainBench]]:
+    """``(env id, gains, algo, TrainBench)`` of each task's default training configuration (its YAML's
+    ``default: true``), without evaluations or checkpoints, with one env process probed in the same run."""
+    from .train.config import resolve_config
+
+    rows = []
+    for env_id in ids:
+        for gains in gains_modes:
+            config = resolve_config(env_id, None, gains, run={"eval_freq": 0, "checkpoint_freq": 0})
+            rows.append((env_id, gains, config.algo, training_rate(config, skip, measure, probe_env=True)))
+    return rows
+
+
+def format_train_table(rows: list[tuple[str, str, str, TrainBench]]) -> str:
+    """The table printed by ``impedance-gym bench --train``."""
+    lines = [
+        "| environment | gains | default | env steps/s (one process) | training steps/s | ratio | learner share |",
+        "|---|---|---|---:|---:|---:|---:|",
+    ]
+    for env_id, gains, algo, bench in rows:
+        lines.append(
+            f"| {env_id} | {gains} | {algo} | {bench.env_steps_per_second:.1f} | "
+            f"{bench.train.steps_per_second:.1f} | {bench.ratio:.2f}x | {bench.train.learner_share:.0%} |"
+        )
+    return "\n".join(lines)
+
+
+def run_train_bench(
+    ids: Sequence[str] | None = None, gains_modes: Sequence[str] = TRAIN_GAINS, skip: int = 1500, measure: int = 3000
+) -> str:
+    """Measure, print and return the training-throughput table."""
+    import os
+
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    table = format_train_table(train_bench(ids or CONTACT_TASKS, gains_modes, skip, measure))
+    print(
+        f"Training throughput of each task's default configuration (no evaluations or checkpoints), timed from the "
+        f"first rollout after {skip} steps over {measure} steps; one env process stepping random actions is probed "
+        f"in the same run every 10 s (its time left out of the training's). Load average at the end: {load:.2f}."
+    )
+    print(table)
+    return table
+
+
+# -- UnitMass-v0 batched (``--vector``) ------------------------------------------------------------
+
+
+def vector_throughput(num_envs: int = 256, steps: int = 200, rounds: int = 5) -> tuple[float, float]:
+    """Steps per CPU-second of one UnitMass-v0 and of its ``num_envs``-body VectorEnv (counting every body's
+    step), each the median of ``rounds`` interleaved rounds of random actions, in this one process (one core)."""
+    import gymnasium as gym
+
+    from .envs import register_envs
+
+    register_envs()
+    single = gym.make("impedance_gym/UnitMass-v0")
+    vector = gym.make_vec("impedance_gym/UnitMass-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
+    single.reset(seed=0)
+    vector.reset(seed=0)
+    single.action_space.seed(0)
+    vector.action_space.seed(0)
+    vector_steps = max(1, steps * 4 // num_envs) if num_envs > 1 else steps
+    single_rates, vector_rates = [], []
+    for _ in range(rounds):
+        start = time.process_time()
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = single.step(single.action_space.sample())
+            if terminated or truncated:
+                single.reset()
+        single_rates.append(steps / max(time.process_time() - start, 1e-9))
+        start = time.process_time()
+        for _ in range(vector_steps):
+            vector.step(vector.action_space.sample())  # NEXT_STEP autoreset: ended bodies reset on their own
+        vector_rates.append(vector_steps * num_envs / max(time.process_time() - start, 1e-9))
+    single.close()
+    vector.close()
+    return float(np.median(single_rates)), float(np.median(vector_rates))
+
+
+def run_vector_bench(num_envs: int = 256, steps: int = 200, rounds: int = 5) -> str:
+    """Measure, print and return the UnitMass single vs batched table."""
+    single, vector = vector_throughput(num_envs, steps, rounds)
+    table = "\n".join(
+        [
+            "| UnitMass-v0 | steps per CPU-second | vs single |",
+            "|---|---:|---:|",
+            f"| single env (gym.make) | {single:.0f} | 1.00x |",
+            f"| VectorEnv, N = {num_envs} (gym.make_vec, vector_entry_point) | {vector:.0f} | {vector / single:.1f}x |",
+        ]
+    )
+    print(f"UnitMass-v0, random actions, median of {rounds} interleaved rounds, one process (one core).")
     print(table)
     return table

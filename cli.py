@@ -36,13 +36,17 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from .bench import run_controller_bench, run_env_bench
+    from .bench import run_controller_bench, run_env_bench, run_train_bench, run_vector_bench
 
-    everything = not (args.controller or args.envs)
+    everything = not (args.controller or args.envs or args.train or args.vector)
     if args.controller or everything:
         run_controller_bench(repeats=args.repeats, batches=args.batches)
     if args.envs or everything:
         run_env_bench(steps=args.steps, rounds=args.rounds, ids=args.ids)
+    if args.vector or everything:
+        run_vector_bench(num_envs=args.num_envs, rounds=args.rounds)
+    if args.train or everything:
+        run_train_bench(ids=args.ids, measure=args.train_steps)
     return 0
 
 
@@ -212,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.set_defaults(handler=_demo)
 
-    bench = commands.add_parser("bench", help="benchmarks (both parts when neither flag is given)")
+    bench = commands.add_parser("bench", help="benchmarks (every part when no part is named)")
     bench.add_argument(
         "--controller",
         action="store_true",
@@ -222,6 +226,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--envs",
         action="store_true",
         help="environment steps/s of every id (mujoco and pinocchio models) beside robosuite's stock OSC env",
+    )
+    bench.add_argument(
+        "--train",
+        action="store_true",
+        help="training steps/s of each contact task's default configuration beside one env process, same run",
+    )
+    bench.add_argument(
+        "--vector",
+        action="store_true",
+        help="UnitMass-v0 steps per CPU-second: one env beside its batched VectorEnv (--num-envs bodies)",
+    )
+    bench.add_argument("--num-envs", type=int, default=256, help="--vector: bodies in the batch (default: %(default)s)")
+    bench.add_argument(
+        "--train-steps",
+        type=int,
+        default=3000,
+        help="--train: env steps timed per configuration (default: %(default)s)",
     )
     bench.add_argument("--steps", type=int, default=100, help="env steps per timed round (default: %(default)s)")
     bench.add_argument("--rounds", type=int, default=5, help="interleaved rounds; the median is reported")
