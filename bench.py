@@ -301,14 +301,18 @@ class _RandomStepper:
         self.env.reset(seed=seed)
         self.env.action_space.seed(seed)
 
+    cpu_seconds = 0.0
+    """CPU time of this process spent in :meth:`run` so far, s."""
+
     def run(self, steps: int) -> float:
-        """Step ``steps`` times; return the wall-clock seconds it took."""
+        """Step ``steps`` times; return the wall-clock seconds it took (the CPU time adds to ``cpu_seconds``)."""
         env = self.env
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         for _ in range(steps):
             _, _, terminated, truncated, _ = env.step(env.action_space.sample())
             if terminated or truncated:
                 env.reset()
+        self.cpu_seconds += time.process_time() - start_cpu
         return time.perf_counter() - start
 
     def close(self) -> None:
@@ -332,10 +336,13 @@ class TrainBench:
     Attributes:
         env_steps_per_second: one env process stepping random actions (wall clock), over the probes.
         train: the training throughput over the same period (probes excluded).
+        env_steps_per_cpu_second: the same probes per CPU-second of the process (what ``bench --envs``
+            calls steps per CPU-s: the env's cost without the other processes' load).
     """
 
     env_steps_per_second: float
     train: TrainRate
+    env_steps_per_cpu_second: float = float("nan")
 
     @property
     def ratio(self) -> float:
@@ -399,6 +406,7 @@ def training_rate(
 
         if stepper is not None:
             stepper.run(5)  # warm-up
+            stepper.cpu_seconds = 0.0
         model.learn(total_timesteps=skip + measure, callback=Marks())
         marks.append((model.num_timesteps, time.perf_counter(), learner[0], probes["seconds"]))
     finally:
@@ -412,7 +420,7 @@ def training_rate(
     rate = TrainRate(steps / seconds, (last[2] - first[2]) / seconds, steps, seconds)
     if stepper is None:
         return rate
-    return TrainBench(probes["steps"] / probes["seconds"], rate)
+    return TrainBench(probes["steps"] / probes["seconds"], rate, probes["steps"] / max(stepper.cpu_seconds, 1e-9))
 
 
 def train_bench(
@@ -433,13 +441,15 @@ def train_bench(
 def format_train_table(rows: list[tuple[str, str, str, TrainBench]]) -> str:
     """The table printed by ``impedance-gym bench --train``."""
     lines = [
-        "| environment | gains | default | env steps/s (one process) | training steps/s | ratio | learner share |",
-        "|---|---|---|---:|---:|---:|---:|",
+        "| environment | gains | default | env steps/s (one process) | env steps per CPU-s | training steps/s "
+        "| ratio | learner share |",
+        "|---|---|---|---:|---:|---:|---:|---:|",
     ]
     for env_id, gains, algo, bench in rows:
         lines.append(
             f"| {env_id} | {gains} | {algo} | {bench.env_steps_per_second:.1f} | "
-            f"{bench.train.steps_per_second:.1f} | {bench.ratio:.2f}x | {bench.train.learner_share:.0%} |"
+            f"{bench.env_steps_per_cpu_second:.1f} | {bench.train.steps_per_second:.1f} | {bench.ratio:.2f}x | "
+            f"{bench.train.learner_share:.0%} |"
         )
     return "\n".join(lines)
 

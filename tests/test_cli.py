@@ -40,6 +40,34 @@ def test_bench_envs_prints_our_rows_and_raw_physics():
     assert all(float(rate) > 0 for rate in rows.values())
 
 
+def test_bench_train_prints_env_rate_training_rate_ratio_and_learner_share():
+    # UnitMass (cheap) through the same code as the contact tasks: its default config, a probe env, two gains modes.
+    result = run_cli(
+        "bench", "--train", "--ids", "impedance_gym/UnitMass-v0", "--train-steps", "2048", timeout=180
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    rows = re.findall(
+        r"^\| impedance_gym/UnitMass-v0 \| (\w+) \| (\w+) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \| "
+        r"([\d.]+)x \| (\d+)% \|$",
+        result.stdout,
+        flags=re.MULTILINE,
+    )
+    assert [(gains, algo) for gains, algo, *_ in rows] == [("variable_kd", "ppo"), ("fixed", "ppo")], result.stdout
+    for _, _, env_rate, env_cpu_rate, train_rate, ratio, share in rows:
+        assert float(env_rate) > 0 and float(env_cpu_rate) > 0 and float(train_rate) > 0
+        assert float(ratio) == pytest.approx(float(train_rate) / float(env_rate), rel=0.02, abs=0.01)
+        assert 0 < int(share) < 100
+
+
+def test_bench_vector_prints_the_single_and_the_batched_unit_mass():
+    result = run_cli("bench", "--vector", "--num-envs", "8", "--rounds", "1", timeout=60)
+    assert result.returncode == 0, result.stderr
+    single = re.search(r"^\| single env \(gym.make\) \| (\d+) \| 1.00x \|$", result.stdout, flags=re.MULTILINE)
+    batched = re.search(r"^\| VectorEnv, N = 8 .*\| (\d+) \| ([\d.]+)x \|$", result.stdout, flags=re.MULTILINE)
+    assert single and batched, result.stdout
+    assert float(batched.group(2)) == pytest.approx(int(batched.group(1)) / int(single.group(1)), rel=0.02, abs=0.1)
+
+
 def test_bench_controller_prints_every_row():
     result = run_cli("bench", "--controller", "--repeats", "10", "--batches", "3", timeout=60)
     assert result.returncode == 0, result.stderr
