@@ -40,6 +40,7 @@ def test_bench_envs_prints_our_rows_and_raw_physics():
     assert all(float(rate) > 0 for rate in rows.values())
 
 
+@pytest.mark.slow
 def test_bench_train_prints_env_rate_training_rate_ratio_and_learner_share():
     # UnitMass (cheap) through the same code as the contact tasks: its default config, a probe env, two gains modes.
     result = run_cli(

@@ -693,19 +693,19 @@ SUCCESS_GAIN = 0.1  # success rate; the baseline succeeds in about 45 % of the e
 
 @pytest.mark.slow
 def test_ppo_on_unit_mass_beats_random_and_the_scripted_fixed_gain_baseline(tmp_path):
-    """PPO with variable K and zeta, 50k steps from the shipped YAML, against the baseline on 50 unseen episodes.
+    """The default config (PPO on the batched VectorEnv, 16 bodies) with variable K and zeta, 50k steps,
+    against the baseline on 50 unseen episodes.
 
     The baseline presses open-loop on the surface estimate with the fixed gains, so the estimate's error
     (1 cm, 3 N at K* = 300 N/m) decides its force; the agent sees the force and corrects it.
     """
     config = resolve_config(
         UNIT_MASS,
-        "ppo",
         seed=0,
         steps=LEARNING_STEPS,
-        n_envs=2,
         run={"eval_freq": 10_000, "n_eval_episodes": 20, "checkpoint_freq": 0},
     )
+    assert config.algo == "ppo" and config.run.vec_env == "vector"
     began = time.perf_counter()
     result = train(config, tmp_path / "learn", verbose=0)
     agent = policies.load(result.out)  # the best model by the evaluation callback
