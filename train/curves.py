@@ -92,7 +92,7 @@ def wallclock_curve(
         evaluate(0.0)
         clock["since"] = time.perf_counter()
         model.learn(total_timesteps=10**9, callback=Clock())
-        if rows[-1]["seconds"] < clock["trained"] - 1e-6:
+        if rows[-1]["steps"] < model.num_timesteps:
             evaluate(clock["trained"])
     finally:
         venv.close()

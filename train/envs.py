@@ -96,12 +96,19 @@ def make_vector_env(config: TrainConfig):
 
 
 def make_eval_env(config: TrainConfig):
-    """One env for evaluation, in a DummyVecEnv; with VecNormalize frozen (statistics synced from training)."""
+    """One env for evaluation, in a DummyVecEnv; with VecNormalize frozen (statistics synced from training).
+
+    With ``run.vec_env == "vector"`` the episode statistics come from a VecMonitor, as in training, so that
+    both stacks of VecEnv wrappers have the same depth (``sync_envs_normalization`` walks them in step).
+    """
     from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     factory = env_factory(config)
-    venv = DummyVecEnv([lambda: Monitor(factory(), info_keywords=MONITOR_KEYWORDS)])
+    if config.run.vec_env == "vector":
+        venv = VecMonitor(DummyVecEnv([factory]), info_keywords=MONITOR_KEYWORDS)
+    else:
+        venv = DummyVecEnv([lambda: Monitor(factory(), info_keywords=MONITOR_KEYWORDS)])
     kwargs = normalize_kwargs(config.hyperparams)
     if kwargs is None:
         return venv
