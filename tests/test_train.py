@@ -231,10 +231,13 @@ def test_vector_vec_env_needs_a_vector_entry_point_and_no_env_wrapper():
 
 
 def test_unit_mass_trains_on_its_batched_vector_env(tmp_path):
-    config = resolve_config(UNIT_MASS, steps=2048, hyperparams={"n_epochs": 1}, run=QUIET)
+    run = {"eval_freq": 1024, "n_eval_episodes": 2, "checkpoint_freq": 0}
+    config = resolve_config(UNIT_MASS, steps=2048, hyperparams={"n_epochs": 1}, run=run)
     assert config.run.vec_env == "vector" and config.n_envs == 16
     result = train(config, tmp_path / "vector", verbose=0)
     assert result.timesteps == 2048
+    with np.load(tmp_path / "vector" / "eval" / "evaluations.npz") as data:  # VecNormalize synced to the eval env
+        assert data["timesteps"].tolist() == [1024, 2048]
     lines = (tmp_path / "vector" / "monitor" / "vector.monitor.csv").read_text().splitlines()
     assert lines[1] == "r,l,t,is_success"
     episodes = [line.split(",") for line in lines[2:]]

@@ -457,10 +457,15 @@ def test_virtual_trajectory_is_joint_segments_c1_cubic():
         segment = JointSegment(
             np.array([start]), np.array([goal]), unwrapped.control_period, np.array([start_velocity])
         )
+        knots = np.abs([start, start_velocity, goal, unwrapped.state["goal_velocity"]])
         for i, sample in enumerate(unwrapped.substeps):
             expected = segment.sample(i * unwrapped.dt)
-            for got, want in zip(sample.target, expected, strict=True):
-                np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+            # Each of q*, qd*, qdd* is a sum of four products: evaluated in another order (the env writes it
+            # out elementwise, JointSegment multiplies matrices), it may differ by a few ulps of the largest
+            # product, which near a zero crossing of qdd* is far above an ulp of the result.
+            bounds = 4 * np.finfo(float).eps * (np.abs(unwrapped._weights[i]) @ knots)
+            for got, want, bound in zip(sample.target, expected, bounds, strict=True):
+                np.testing.assert_allclose(got, want, rtol=1e-12, atol=bound)
 
 
 def test_virtual_goal_is_clipped_to_its_range():
