@@ -280,12 +280,37 @@ class TrainRate:
         learner_share: fraction of that wall-clock spent in the algorithm's ``train()`` (gradient updates).
         steps: environment steps in the timed window.
         seconds: wall-clock length of the timed window, s.
+        cpu_seconds_per_step: CPU time of the trainer and its env subprocesses per env step, s (Linux: read
+            from ``/proc``; NaN elsewhere). Unlike the wall-clock rate it does not depend on other jobs' load.
     """
 
     steps_per_second: float
     learner_share: float
     steps: int
     seconds: float
+    cpu_seconds_per_step: float = float("nan")
+
+
+def _subprocess_ids(venv) -> list[int]:
+    """Process ids of a SubprocVecEnv under any VecEnv wrappers (none for in-process envs)."""
+    while not hasattr(venv, "processes") and hasattr(venv, "venv"):
+        venv = venv.venv
+    return [process.pid for process in getattr(venv, "processes", [])]
+
+
+def _cpu_seconds(pids: Sequence[int]) -> float:
+    """CPU time (user + system) of this process and of ``pids``, s; NaN where ``/proc`` is missing."""
+    import os
+
+    total = time.process_time()
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
+                fields = handle.read().rsplit(")", 1)[1].split()
+        except OSError:
+            return float("nan")
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
+    return total
 
 
 class _RandomStepper:
@@ -390,7 +415,11 @@ def training_rate(
                 learner[0] += time.perf_counter() - began
 
         model.train = timed_train
-        marks: list[tuple[int, float, float, float]] = []
+        marks: list[tuple[int, float, float, float, float]] = []
+        pids = _subprocess_ids(venv)
+
+        def cpu() -> float:  # the probe's own CPU time is not the training's
+            return _cpu_seconds(pids) - (stepper.cpu_seconds if stepper is not None else 0.0)
 
         class Marks(BaseCallback):
             def _on_rollout_start(self) -> None:
@@ -399,7 +428,7 @@ def training_rate(
                     probes["seconds"] += stepper.run(probe_steps)
                     probes["steps"] += probe_steps
                     probes["last"] = time.perf_counter()
-                marks.append((self.num_timesteps, time.perf_counter(), learner[0], probes["seconds"]))
+                marks.append((self.num_timesteps, time.perf_counter(), learner[0], probes["seconds"], cpu()))
 
             def _on_step(self) -> bool:
                 return True
@@ -408,7 +437,7 @@ def training_rate(
             stepper.run(5)  # warm-up
             stepper.cpu_seconds = 0.0
         model.learn(total_timesteps=skip + measure, callback=Marks())
-        marks.append((model.num_timesteps, time.perf_counter(), learner[0], probes["seconds"]))
+        marks.append((model.num_timesteps, time.perf_counter(), learner[0], probes["seconds"], cpu()))
     finally:
         venv.close()
         if stepper is not None:
@@ -417,7 +446,7 @@ def training_rate(
     last = marks[-1]
     seconds = (last[1] - first[1]) - (last[3] - first[3])
     steps = last[0] - first[0]
-    rate = TrainRate(steps / seconds, (last[2] - first[2]) / seconds, steps, seconds)
+    rate = TrainRate(steps / seconds, (last[2] - first[2]) / seconds, steps, seconds, (last[4] - first[4]) / steps)
     if stepper is None:
         return rate
     return TrainBench(probes["steps"] / probes["seconds"], rate, probes["steps"] / max(stepper.cpu_seconds, 1e-9))
@@ -442,14 +471,14 @@ def format_train_table(rows: list[tuple[str, str, str, TrainBench]]) -> str:
     """The table printed by ``impedance-gym bench --train``."""
     lines = [
         "| environment | gains | default | env steps/s (one process) | env steps per CPU-s | training steps/s "
-        "| ratio | learner share |",
-        "|---|---|---|---:|---:|---:|---:|---:|",
+        "| ratio | learner share | training steps per CPU-s |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for env_id, gains, algo, bench in rows:
         lines.append(
             f"| {env_id} | {gains} | {algo} | {bench.env_steps_per_second:.1f} | "
             f"{bench.env_steps_per_cpu_second:.1f} | {bench.train.steps_per_second:.1f} | {bench.ratio:.2f}x | "
-            f"{bench.train.learner_share:.0%} |"
+            f"{bench.train.learner_share:.0%} | {1.0 / bench.train.cpu_seconds_per_step:.1f} |"
         )
     return "\n".join(lines)
 

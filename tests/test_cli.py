@@ -49,13 +49,13 @@ def test_bench_train_prints_env_rate_training_rate_ratio_and_learner_share():
     assert result.returncode == 0, result.stderr
     rows = re.findall(
         r"^\| impedance_gym/UnitMass-v0 \| (\w+) \| (\w+) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \| "
-        r"([\d.]+)x \| (\d+)% \|$",
+        r"([\d.]+)x \| (\d+)% \| ([\d.]+) \|$",
         result.stdout,
         flags=re.MULTILINE,
     )
     assert [(gains, algo) for gains, algo, *_ in rows] == [("variable_kd", "ppo"), ("fixed", "ppo")], result.stdout
-    for _, _, env_rate, env_cpu_rate, train_rate, ratio, share in rows:
-        assert float(env_rate) > 0 and float(env_cpu_rate) > 0 and float(train_rate) > 0
+    for _, _, env_rate, env_cpu_rate, train_rate, ratio, share, train_cpu_rate in rows:
+        assert float(env_rate) > 0 and float(env_cpu_rate) > 0 and float(train_rate) > 0 and float(train_cpu_rate) > 0
         assert float(ratio) == pytest.approx(float(train_rate) / float(env_rate), rel=0.02, abs=0.01)
         assert 0 < int(share) < 100
 

@@ -1,11 +1,13 @@
 # PPO on impedance_gym/Door-v0: the default algorithm of this env (default: true), as residual learning on the
 # task's scripted baseline (impedance_gym.policies.ResidualWrapper, x0.2), like sac.yml; the policy starts
 # near the zero residual (log_std_init -1.5: std 0.22 in unit action coordinates).
-# Why PPO (issue #11; docs/training.md): PPO's update is cheap per env step, so training is env-bound.
+# Why PPO (issue #11; docs/training.md): its update is cheap per env step (5-11 % of the wall-clock here).
 # Measured on PegInHole-v0 (variable_kd, 2 cores shared with other jobs, load average 6-10, one run, one
 # env process probed in the same run): PPO with 2 subprocess envs trained at 0.92x the steps/s of one env
 # process (learner 4 % of the wall-clock); sac.yml at 0.37x (learner 64 %); SAC with 4 env steps per 2
-# gradient steps at 0.60x (48 %). `impedance-gym bench --train` measures every task and gains mode.
+# gradient steps at 0.60x (48 %). `impedance-gym bench --train` measures every task and gains mode:
+# bench --train on Door-v0 (default config, same run, load 4.6-8): 0.50-0.60x one env process, learner 6-8 %:
+# below the 0.8x target; the learner is not the limit (docs/training.md).
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_ppo).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
 default: true
