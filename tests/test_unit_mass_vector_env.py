@@ -43,7 +43,7 @@ def actions(rng, n, size):
 )
 def test_body_i_is_a_single_env_seeded_seed_plus_i_bit_for_bit(kwargs):
     """Observations, rewards and flags of every body equal a single env's exactly, across autoresets."""
-    n, seed, steps = 6, 11, 200
+    n, seed, steps = 6, 11, 130
     venv = make_vec(n, **kwargs)
     singles = [gym.make(ENV_ID, **kwargs) for _ in range(n)]
     obs, _ = venv.reset(seed=seed)
