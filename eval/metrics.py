@@ -4,8 +4,7 @@ Every metric is a pure function of one :class:`EpisodeRecord` (the record the
 rollout loop :func:`impedance_gym.policies.rollout` produces, one row per
 policy step, ``dt = 1 / control_freq``). The contact force of a step is the
 env's ``info["peak_contact_force"]``, the peak over the physics steps of that
-policy step (:func:`impedance_gym.policies.rollout.contact_force` lists the
-fallbacks for envs that do not report it). Success is ``info["is_success"]``
+policy step (every env reports it). Success is ``info["is_success"]``
 at the episode's final step.
 
 Adding a metric: :func:`register` a :class:`Metric` (name, unit, better

@@ -13,13 +13,11 @@ the same seeds meet the same episodes, and so do two processes.
 Success is defined once: ``info["is_success"]`` at the episode's final step
 (SB3's convention). Contact force per step is the env's
 ``info["peak_contact_force"]`` (the peak over the physics steps of that policy
-step, N); envs that do not report it yet fall back to ``contact_force_max``,
-then the norm of the force part of ``contact_wrench``, then ``|contact_force|``.
+step, N), which every env reports; the force limit is ``env.unwrapped.force_limit``.
 """
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -109,28 +107,14 @@ class EpisodeRecord:
 
 
 def contact_force(info: Mapping[str, Any]) -> float:
-    """Contact force of one step's info, N (see the module docstring for the keys tried, in order)."""
-    if "peak_contact_force" in info:
-        return float(info["peak_contact_force"])
-    if "contact_force_max" in info:
-        return float(info["contact_force_max"])
-    if "contact_wrench" in info:
-        return float(np.linalg.norm(np.asarray(info["contact_wrench"], dtype=np.float64)[:3]))
-    if "contact_force" in info:
-        return float(np.abs(info["contact_force"]))
-    raise KeyError("info has none of peak_contact_force, contact_force_max, contact_wrench, contact_force")
+    """Contact force of one step's info, N: ``info["peak_contact_force"]``."""
+    return float(info["peak_contact_force"])
 
 
 def force_limit(env: gym.Env) -> float:
-    """The task's contact-force limit, N: ``env.unwrapped.force_limit``; inf for a task without one.
-
-    Until every env exposes the attribute, a task module's ``FORCE_LIMIT`` constant is read instead.
-    """
-    unwrapped = env.unwrapped
-    if hasattr(unwrapped, "force_limit"):
-        return float(unwrapped.force_limit)
-    module = inspect.getmodule(type(unwrapped))  # transitional: the envs' FORCE_LIMIT constants
-    return float(getattr(module, "FORCE_LIMIT", np.inf))
+    """The task's contact-force limit, N: ``env.unwrapped.force_limit``; inf for a task without one (None)."""
+    limit = env.unwrapped.force_limit
+    return np.inf if limit is None else float(limit)
 
 
 def record_from_infos(

@@ -96,6 +96,7 @@ def test_record_from_unit_mass_style_infos():
             "K": [300.0],
             "contact_force": 0.0,
             "contact_force_max": 5.0,
+            "peak_contact_force": 5.0,
             "is_success": False,
         },
         {
@@ -105,6 +106,7 @@ def test_record_from_unit_mass_style_infos():
             "K": [600.0],
             "contact_force": 7.0,
             "contact_force_max": 30.0,
+            "peak_contact_force": 30.0,
             "is_success": True,
         },
     ]
@@ -117,11 +119,12 @@ def test_record_from_unit_mass_style_infos():
     np.testing.assert_array_equal(m.stiffness_profile(record), [300.0, 600.0])
 
 
-def test_record_from_arm_style_infos_uses_contact_wrench_and_given_qd():
+def test_record_from_arm_style_infos_uses_peak_contact_force_and_given_qd():
     infos = [
         {
             "ee_pos": np.zeros(3),
             "contact_wrench": np.array([3.0, 0.0, -4.0, 9.0, 9.0, 9.0]),
+            "peak_contact_force": 12.0,
             "tau_cmd": np.ones(2),
             "K": np.full(6, 500.0),
             "is_success": False,
@@ -130,9 +133,20 @@ def test_record_from_arm_style_infos_uses_contact_wrench_and_given_qd():
         },
     ]
     record = m.record_from_infos(infos, [0.0], dt=DT, force_limit=40.0, qd=[np.array([1.0, -3.0])])
-    assert record.force[0] == 5.0  # |(3, 0, -4)|, the torque part ignored
+    assert record.force[0] == 12.0  # the step's peak, not |contact_wrench[:3]| (5) at its end
     assert record.power[0] == 2.0  # |1 - 3|
     assert m.force_rmse(record) == 5.0
+
+
+def test_an_info_without_peak_contact_force_is_a_key_error_and_no_limit_is_inf():
+    from types import SimpleNamespace
+
+    from impedance_gym.policies.rollout import contact_force, force_limit
+
+    with pytest.raises(KeyError, match="peak_contact_force"):
+        contact_force({"contact_force_max": 5.0, "contact_wrench": np.ones(6)})
+    assert force_limit(SimpleNamespace(unwrapped=SimpleNamespace(force_limit=None))) == np.inf
+    assert force_limit(SimpleNamespace(unwrapped=SimpleNamespace(force_limit=40))) == 40.0
 
 
 def test_mismatched_lengths_raise():
