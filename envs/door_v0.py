@@ -33,7 +33,7 @@ the panel before the fingertips reach the bar. So each reset turns the
 wrist joint by ``wrist_offset`` = -pi/2 from robosuite's (noisy) start
 angle, and the base holds that pose. Learning a 90-degree regrasp turn is
 then no part of the task; the door's yaw (0 to 0.25 rad) still is.
-:func:`scripted_action` opens the door this way with fixed gains.
+:class:`~impedance_gym.policies.scripted.DoorHookAndPull` opens the door this way with fixed gains.
 
 **Latch.** Off by default (``use_latch=False``): a fixed handle, as in
 robosuite 1.0's ``Door`` (its default then), which the robosuite benchmark
@@ -43,7 +43,7 @@ frame only once the handle is turned by most of a quarter turn (checked: with
 the handle held at 1.2 rad a 5 N·m hinge torque opens the door 0.09 rad, at
 1.43 rad to the stop), and the door must be pulled while the handle is held
 down. ``use_latch=True`` gives that harder variant (one more observation and
-the ``latch`` reward term); :func:`scripted_action` does not turn the handle
+the ``latch`` reward term); :class:`~impedance_gym.policies.scripted.DoorHookAndPull` does not turn the handle
 and leaves the latched door shut (hinge 0.015 rad, the latch's play).
 
 ## Action space
@@ -97,7 +97,7 @@ door stays open, as in robosuite's benchmark); terminated only if the
 simulation diverges (``info["sim_unstable"]``). Success is
 ``info["is_success"]`` at the episode's last step: the hinge angle is then
 > 0.3 rad (robosuite's criterion; the door must still be open at the end;
-False on a diverged step). :func:`scripted_action` opens the door in
+False on a diverged step). :class:`~impedance_gym.policies.scripted.DoorHookAndPull` opens the door in
 about 27 steps (1.35 s); 150 steps leave a learner over five times that to
 find the handle, while robosuite's benchmark horizon of 500 steps (25 s)
 would spend most of each episode holding an open door and cost three times
@@ -114,7 +114,7 @@ are multiples of the arm's own inertia per axis (default 0.75 to 4),
 (40 N, 4 N·m) per axis. Door defaults to
 ``inertia_floor=None`` (the hook is compliant; a floored M* of ~50 kg made the pull too sluggish).
 Panda only: the hook, the wrist offset and the hook point of
-:func:`scripted_action` rely on the Panda's hand and finger geometry.
+:class:`~impedance_gym.policies.scripted.DoorHookAndPull` rely on the Panda's hand and finger geometry.
 
 ## Version history
 * v0: initial release. Revised in place (nothing depended on it yet, issue 10):
@@ -132,6 +132,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .observation_layout import ObservationLayout
 from .robosuite_env import RobosuiteImpedanceEnv
 
 SUCCESS_ANGLE = 0.3  # rad, robosuite's Door._check_success
@@ -166,6 +167,11 @@ class DoorEnv(RobosuiteImpedanceEnv):
         self.force_limit = float(force_limit)
         self.force_penalty_span = float(force_penalty_span)
         self.robosuite_kwargs = {**type(self).robosuite_kwargs, "use_latch": self.use_latch}
+
+    @property
+    def task_observation_layout(self) -> ObservationLayout:
+        entries = (("handle_offset", 3), ("door_normal", 2), ("hinge_angle", 1), ("hinge_velocity", 1))
+        return ObservationLayout(entries + ((("latch_angle", 1),) if self.use_latch else ()))
 
     # -- door state --------------------------------------------------------------------------------
     def _bind_door(self) -> None:
@@ -248,71 +254,3 @@ class DoorEnv(RobosuiteImpedanceEnv):
         if self.use_latch:
             info["latch_angle"] = self.latch_angle
         return info
-
-
-def scripted_action(env: Any, gains: dict[str, Any] | None = None) -> np.ndarray:
-    """A hand-written Cartesian policy for Door-v0 (no latch): hook the handle from above and pull along the arc.
-
-    The phase is read from the state alone (the policy keeps no memory). The
-    hook point lies 4 cm behind the handle site (between the bar and the
-    panel) and 1 cm above it, so the closed fingertips reach 2 cm down the
-    back of the bar and the hand clears its top by about 1 cm.
-
-    1. above: move to 8 cm above the hook point;
-    2. lower: once within 1.5 cm of it horizontally, descend to the hook
-       point (at half speed for the last 4 cm);
-    3. pull: once there (or once the door has moved), move the target along
-       the door's arc about the hinge axis, 0.1 rad ahead of the current
-       angle, up to 0.36 rad (short of the 0.4 rad stop).
-
-    Throughout, the hand's yaw follows the panel, so its long side stays
-    parallel to the door. The gains the mode decodes take their values from
-    ``gains`` (physical units, keys ``K``, ``damping_ratio``, ``M``, as in
-    :meth:`ActionLayout.encode`), or else the fixed gains.
-
-    Args:
-        env: a Cartesian DoorEnv, or a wrapper of one.
-
-    Returns:
-        The action, float64, shape ``env.action_space.shape``.
-
-    Raises:
-        ValueError: not Cartesian, or ``gains`` holds a gain the mode does not decode.
-    """
-    door = env.unwrapped
-    if door.space_name != "cartesian":
-        raise ValueError("scripted_action needs a Cartesian DoorEnv")
-    position, _ = door._ee_pose()
-    target = door.arm.target
-    normal = door.door_normal()
-    up = np.array([0.0, 0.0, 1.0])
-    hook = door.handle_position() - 0.04 * normal + 0.01 * up
-    angle = door.hinge_angle
-    offset = position - hook
-    lateral = float(np.linalg.norm(offset - offset[2] * up))
-    speed = 1.0
-    if angle > 0.03 or (lateral < 0.03 and offset[2] < 0.02):  # hooked (or the door already moving): pull
-        anchor, axis = door.hinge_axis_point()
-        step = min(0.36, angle + 0.1) - angle
-        arm = hook - anchor
-        rotated = (
-            arm * np.cos(step) + np.cross(axis, arm) * np.sin(step) + axis * np.dot(axis, arm) * (1 - np.cos(step))
-        )
-        goal = anchor + rotated
-    elif lateral < 0.015 or (lateral < 0.03 and offset[2] < 0.06):  # above the gap: lower, slowly at the end
-        goal = hook
-        speed = 1.0 if offset[2] > 0.04 else 0.5
-    else:
-        goal = hook + 0.08 * up
-    # Yaw: turn the hand's long (x) axis onto the panel's horizontal tangent.
-    long_axis = target.rotation[:, 0].copy()
-    long_axis[2] = 0.0
-    tangent = np.cross(up, normal)
-    if np.dot(long_axis, tangent) < 0:
-        tangent = -tangent
-    yaw = float(np.arctan2(np.cross(long_axis, tangent)[2], np.dot(long_axis, tangent)))
-    scale_p, scale_r = door.trajectory_scale
-    trajectory = np.zeros(6)
-    trajectory[:3] = np.clip((goal - target.position) / scale_p, -speed, speed)
-    trajectory[5] = np.clip(yaw / scale_r, -1.0, 1.0)
-    return door.layout.encode(trajectory, **(gains or {}))

@@ -71,12 +71,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-from robosuite.models.arenas import TableArena
-from robosuite.models.tasks import ManipulationTask
 
 from ..control import so3_log
+from .observation_layout import ObservationLayout
 from .robosuite_env import RobosuiteImpedanceEnv
+from .scenes.reach import ImpedanceReachScene
 
 EPISODE_STEPS = 100
 SUCCESS_ERROR = 0.01  # m
@@ -85,35 +84,13 @@ TRACKING_SCALE = 0.05  # m
 ORIENTATION_WEIGHT, ORIENTATION_SCALE = 0.1, 0.5  # -, rad
 
 
-class ImpedanceReachScene(ManipulationEnv):
-    """robosuite scene for Reach: a robot beside an empty table (registered with robosuite by subclassing)."""
-
-    def __init__(self, robots, reward_shaping: bool = True, **kwargs: Any) -> None:
-        self.table_full_size = (0.8, 0.8, 0.05)
-        self.table_offset = np.array((0.0, 0.0, 0.8))
-        super().__init__(robots=robots, **kwargs)
-
-    def _load_model(self) -> None:
-        super()._load_model()
-        offset = self.robots[0].robot_model.base_xpos_offset["table"](self.table_full_size[0])
-        self.robots[0].robot_model.set_base_xpos(offset)
-        arena = TableArena(table_full_size=self.table_full_size, table_offset=self.table_offset)
-        arena.set_origin([0, 0, 0])
-        self.model = ManipulationTask(mujoco_arena=arena, mujoco_robots=[r.robot_model for r in self.robots])
-
-    def reward(self, action=None) -> float:
-        return 0.0
-
-    def _check_success(self) -> bool:
-        return False
-
-
 class ReachEnv(RobosuiteImpedanceEnv):
     """Follow a horizontal circle with the end effector; see the module docstring."""
 
-    robosuite_task = "ImpedanceReachScene"
+    robosuite_task = ImpedanceReachScene.__name__
     default_inertia_floor = None  # free space: no stiff contact for the delayed force loop to chatter on
     default_episode_steps = EPISODE_STEPS
+    task_observation_layout = ObservationLayout((("path_offset", 3), ("path_velocity", 3), ("time", 1)))
 
     def _configure_task(self, radius_range: tuple[float, float] = (0.05, 0.08)) -> None:
         low, high = (float(r) for r in radius_range)

@@ -45,6 +45,7 @@ from .action_space import (
 from .blas import single_threaded_blas
 from .feedback import ForceTorqueSensorFeedback, IdealFeedback, SensorRealism
 from .impedance_arm import ArmControlConfig, ImpedanceArm
+from .observation_layout import ObservationLayout
 from .robosuite_adapter import (
     arm_binding,
     bind_arm,
@@ -71,6 +72,24 @@ loads any joint of the supported arms with at most about 20 N·m; docs/physics.m
 
 WRENCH_SCALE = np.array([20.0, 20.0, 20.0, 2.0, 2.0, 2.0])
 """Observation scaling of wrenches: N and N·m that map to 1."""
+
+
+def arm_observation_layout(space: str, n: int, task_dim: int) -> ObservationLayout:
+    """The named slices of an arm env's observation (what :meth:`RobosuiteImpedanceEnv._observation` concatenates).
+
+    ``position`` (3, m), ``orientation`` (6: the rotation matrix's first two columns), ``linear_velocity``
+    (3, m/s), ``angular_velocity`` (3, rad/s), ``wrench`` (6: the F/T wrench / :data:`WRENCH_SCALE`),
+    ``target_offset`` (virtual target minus measured pose: 6 Cartesian (m, rad), n joint (rad)),
+    ``joint_position`` and ``joint_velocity`` (n each in joint space, 0 in Cartesian), ``gains`` (3 d:
+    K*, zeta, M* in unit coordinates of their bounds, d = 6 or n), then ``task`` (``task_dim``).
+    """
+    d = 6 if space == "cartesian" else n
+    joint = 0 if space == "cartesian" else n
+    return ObservationLayout(
+        (("position", 3), ("orientation", 6), ("linear_velocity", 3), ("angular_velocity", 3), ("wrench", 6),
+         ("target_offset", d), ("joint_position", joint), ("joint_velocity", joint), ("gains", 3 * d),
+         ("task", task_dim))
+    )  # fmt: skip
 
 
 def spring_wrench_bound(value: object, space: str, n: int) -> np.ndarray | None:
@@ -283,8 +302,16 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         self._start_episode()
         obs = self._observation()
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=obs.shape, dtype=np.float32)
+        base = arm_observation_layout(space, n, 0).size
+        #: the observation's named slices (:func:`arm_observation_layout`; the task's part is ``"task"``).
+        self.observation_layout = arm_observation_layout(space, n, obs.shape[0] - base)
 
     # -- task hooks ------------------------------------------------------------------------------
+    @property
+    def task_observation_layout(self) -> ObservationLayout:
+        """Named entries of the task's part of the observation (``obs[observation_layout["task"]]``)."""
+        return ObservationLayout((("task", self.observation_layout.size - self.observation_layout["task"].start),))
+
     def _configure_task(self, **task_kwargs: Any) -> None:
         """Take the task's own keyword arguments (unknown ones must raise TypeError)."""
         if task_kwargs:

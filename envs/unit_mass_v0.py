@@ -217,6 +217,7 @@ from .action_space import (
     GainRateLimit,
     check_gains_mode,
 )
+from .observation_layout import ObservationLayout
 
 VIRTUAL_RANGE = (-0.2, 0.8)
 """Limits of the virtual-trajectory goal q*, m."""
@@ -228,6 +229,12 @@ DIVERGED_VELOCITY = 1e4
 
 DEFAULT_FIXED_GAINS = FixedGains(dim=1, K=300.0, damping_ratio=1.0, M=0.1)
 DEFAULT_GAIN_BOUNDS = GainBounds(dim=1, K=(10.0, 3000.0), damping_ratio=(0.3, 2.0), M=(0.1, 10.0))
+
+OBSERVATION_LAYOUT = ObservationLayout(
+    (("position", 1), ("velocity", 1), ("force", 1), ("peak_force", 1), ("goal", 1), ("goal_velocity", 1),
+     ("gains", 3), ("time", 1), ("surface_estimate", 1))
+)  # fmt: skip
+"""The observation's named entries (the table in the module docstring); ``env.observation_layout``."""
 
 _RESET_OPTIONS = frozenset({"surface_position", "surface_estimate"})
 
@@ -348,7 +355,8 @@ class UnitMassEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": self.control_freq}
 
         self.action_space = self.layout.space(np.float32)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(11,), dtype=np.float32)
+        self.observation_layout = OBSERVATION_LAYOUT
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(OBSERVATION_LAYOUT.size,), dtype=np.float32)
 
         # The unit-mass model portion: alpha = M^ = 1, no bias, no friction (beta = tau_ext^ is added by the law).
         self.model_terms = ModelTerms(np.eye(1), np.zeros(1), np.zeros(1))

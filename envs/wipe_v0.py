@@ -21,7 +21,7 @@ exceed 40 N. That is where the impedance matters:
 - while sliding, the tool tilts by a degree or two, which lifts its trailing
   edge.
 So markers are wiped mostly where the tool dwells. With the fixed gains,
-:class:`ScriptedWiper` wipes 22 to 58 % of the trail by sweeping a raster,
+:class:`~impedance_gym.policies.scripted.WipeSweep` wipes 22 to 58 % of the trail by sweeping a raster,
 and all of it by stopping on the nearest marker.
 
 **Contact needs a heavy M*.** The law feeds the measured wrench back with the
@@ -84,7 +84,7 @@ earns -7 for itself and for every step it cuts off (``info["reward/diverged"]``)
 
 ## Episode end
 Truncated after 200 steps (10 s) by the registration's time limit. robosuite's
-Wipe horizon was 500 steps at 20 Hz. :class:`ScriptedWiper` (greedy) wipes
+Wipe horizon was 500 steps at 20 Hz. :class:`~impedance_gym.policies.scripted.WipeSweep` (greedy) wipes
 the whole trail by step 100 to 125, about half of which it spends levelling
 the tool and landing. 200 steps leave a learner room to find the table,
 settle the force and cover the trail, and an episode costs 2.5 times less
@@ -143,7 +143,7 @@ import mujoco
 import numpy as np
 from robosuite.environments.manipulation.wipe import DEFAULT_WIPE_CONFIG
 
-from ..control import so3_log
+from .observation_layout import ObservationLayout
 from .robosuite_env import RobosuiteImpedanceEnv
 
 EPISODE_STEPS = 200
@@ -164,6 +164,10 @@ class WipeEnv(RobosuiteImpedanceEnv):
     }
     gripper_action = None  # the wiping tool has no actuated dof
     default_episode_steps = EPISODE_STEPS
+    task_observation_layout = ObservationLayout(
+        (("table_offset", 3), ("normal_force_error", 1), ("nearest_marker", 3), ("marker_centroid", 3),
+         ("wiped_fraction", 1), ("time", 1))
+    )  # fmt: skip
 
     # -- task hooks ------------------------------------------------------------------------------
     def _configure_task(
@@ -314,94 +318,3 @@ class WipeEnv(RobosuiteImpedanceEnv):
             "table_height": self.table_height,
             "arm_collision": self._arm_collision(),
         }
-
-
-class ScriptedWiper:
-    """A fixed-gains wiping heuristic that uses the env's internals, as a baseline and a solvability check.
-
-    It turns the tool flat and hovers 4 cm above its first goal until the tool
-    is level within 1.5°. Then it lands at 3 mm per step and presses down: it
-    puts the virtual target ``force / K*z`` below the table top, so the spring
-    gives about ``force``. Then it sweeps, either toward the nearest unwiped
-    marker (``"greedy"``) or over a boustrophedon raster of the dirt area
-    (``"raster"``). In the plane it moves at most ``speed`` per step and changes
-    that step by at most 4 mm per step. Use it with ``gains="fixed"`` and the
-    Cartesian space. A new episode (``env.elapsed_steps == 0``) resets it.
-
-    Args:
-        mode: ``"greedy"`` or ``"raster"``.
-        force: the pressing force aimed for, N.
-        speed: the largest virtual-target move per step, m.
-    """
-
-    def __init__(self, mode: str = "greedy", force: float = 10.0, speed: float = 0.012) -> None:
-        if mode not in ("greedy", "raster"):
-            raise ValueError(f"mode must be 'greedy' or 'raster', got {mode!r}")
-        self.mode, self.force, self.speed = mode, float(force), float(speed)
-        self.slow_height, self.landing_speed, self.max_landing_tilt = 0.04, 0.003, 1.5  # m, m per step, degrees
-        self.max_step_change = 0.004  # m per step, per step
-        self._waypoints: list[np.ndarray] = []
-        self._landed = False
-        self._last_step = np.zeros(2)
-
-    def reset(self, env: Any) -> None:
-        """Plan the raster for ``env``'s table (call after each ``env.reset``)."""
-        env = env.unwrapped
-        self._landed = False
-        self._last_step = np.zeros(2)
-        centre = env.table_top
-        # robosuite draws the trail within coverage_factor of the table's half size, less half a line width.
-        config = env.sim_env.task_config
-        half_x = 0.5 * config["table_full_size"][0] * config["coverage_factor"] - config["line_width"] / 2
-        half_y = 0.5 * config["table_full_size"][1] * config["coverage_factor"] - config["line_width"] / 2
-        # The tool's long side (12 cm) lies along its x axis; lanes run across it, 9 cm apart.
-        long_axis = env.flat_rotation[:, 0]
-        across = np.cross([0.0, 0.0, 1.0], long_axis)
-        half_long = abs(long_axis[:2]) @ (half_x, half_y)
-        half_across = abs(across[:2]) @ (half_x, half_y) - 0.02
-        lanes = np.arange(-half_long + 0.04, half_long - 0.04 + 1e-9, 0.09)
-        if len(lanes) == 0 or lanes[-1] < half_long - 0.06:
-            lanes = np.append(lanes, half_long - 0.04)
-        self._waypoints = []
-        for i, offset in enumerate(lanes):
-            ends = (-half_across, half_across) if i % 2 == 0 else (half_across, -half_across)
-            for end in ends:
-                self._waypoints.append(centre[:2] + offset * long_axis[:2] + end * across[:2])
-
-    def __call__(self, env: Any) -> np.ndarray:
-        env = env.unwrapped
-        if env.elapsed_steps == 0 or not self._waypoints:
-            self.reset(env)
-        target = env.arm.target
-        position, rotation = env._ee_pose()
-        action = np.zeros(env.action_space.shape)
-        scale_p, scale_r = env.trajectory_scale
-        action[3:6] = np.clip(so3_log(env.flat_rotation @ target.rotation.T) / scale_r, -1, 1)
-        stiffness_z = float(env.gains_in_force()["K"][2])
-        goal = np.empty(3)
-        goal[2] = env.table_top[2] - self.force / stiffness_z
-        if self.mode == "greedy":
-            remaining = env._remaining()
-            if len(remaining):
-                goal[:2] = remaining[np.argmin(np.sum((remaining[:, :2] - position[:2]) ** 2, axis=1)), :2]
-            else:
-                goal[:2] = target.position[:2]
-        else:
-            goal[:2] = self._waypoints[0]
-            if self._landed and len(self._waypoints) > 1 and np.linalg.norm(target.position[:2] - goal[:2]) < 0.005:
-                self._waypoints.pop(0)
-                goal[:2] = self._waypoints[0]
-        self._landed = self._landed or position[2] - env.table_top[2] < 0.003
-        tilted = -rotation[2, 2] < np.cos(np.radians(self.max_landing_tilt))  # a tilted tool lands on an edge
-        if not self._landed and (tilted or np.linalg.norm(goal[:2] - target.position[:2]) > 0.01):
-            goal[2] = max(goal[2], env.table_top[2] + self.slow_height)  # hover to the first goal, flat, then land
-        step = goal - target.position
-        step[:2] = np.clip(step[:2], -self.speed, self.speed)
-        # Land softly (an impact spikes the force): below slow_height, descend at most landing_speed per step.
-        height = target.position[2] - env.table_top[2]
-        step[2] = max(step[2], min(self.slow_height - height, 0.0) - self.landing_speed)
-        # Turn smoothly in the plane: a sudden turn of the virtual target saturates the joint torques.
-        change = np.clip(step[:2] - self._last_step, -self.max_step_change, self.max_step_change)
-        step[:2] = self._last_step = self._last_step + change
-        action[:3] = np.clip(step / scale_p, -1, 1)
-        return action

@@ -140,17 +140,12 @@ def model_source_difference(
 
 
 def _scripted(env) -> Callable[[np.ndarray], np.ndarray]:
-    """The task's scripted baseline as ``obs -> action`` (ScriptedWiper, ScriptedInsertion)."""
-    base = env.unwrapped
-    if base.spec is not None and "Wipe" in base.spec.id:
-        from ..envs.wipe_v0 import ScriptedWiper
+    """The task's scripted baseline as ``obs -> action`` (float64; WipeSweep, PegAlignAndDescend)."""
+    from ..policies.scripted import scripted_policy
 
-        wiper = ScriptedWiper()
-        return lambda obs: wiper(env)
-    from ..envs.peg_in_hole_v0 import ScriptedInsertion
-
-    insertion = ScriptedInsertion(base)
-    return insertion
+    policy = scripted_policy(env)
+    policy.reset()
+    return policy.action
 
 
 def contact_inertia(env_id: str, inertia_action: float, steps: int = 80, seed: int = 0) -> np.ndarray:

@@ -2,11 +2,17 @@
 
 Each baseline moves the virtual trajectory by a hand-written rule and leaves
 the gains at the env's fixed gains (``layout.encode`` with no gain given; in
-a variable mode they are clipped to the bounds). It has the interface of an
-SB3 policy, ``predict(obs, state, episode_start, deterministic) -> (action, None)``,
-and reads what it needs from ``env.unwrapped`` (a single, unvectorised env),
-never anything the policy could not know (UnitMass's baseline uses the
-surface *estimate*, not the true surface).
+a variable mode they are clipped to the bounds; PegInHole's hold a unit value).
+Every baseline has one interface: :meth:`ScriptedPolicy.reset` at the start of
+each episode (after the env's reset; it clears whatever the baseline keeps
+between steps: PegInHole's phase, Wipe's landing and raster), and
+:meth:`ScriptedPolicy.predict`, SB3's ``predict(obs, state, episode_start,
+deterministic) -> (action, None)`` (the float64 :meth:`ScriptedPolicy.action`
+cast to float32). Baselines read the observation through the env's named slices
+(``env.unwrapped.observation_layout``) or what they need from ``env.unwrapped``
+(a single, unvectorised env), never anything the policy could not know
+(UnitMass's baseline uses the surface *estimate*, not the true surface;
+PegInHole's reads only the observation).
 
 A task plugs its baseline in with a row in :data:`SCRIPTED_POLICIES` (id ->
 ``"module:Class"``, imported when asked for) and a class taking the env.
@@ -22,7 +28,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ..control import so3_log
 from ..control.exceptions import ImpedanceGymError
+from ..envs.peg_in_hole_v0 import POSITION_SCALE, SUCCESS_DEPTH
 
 SCRIPTED_POLICIES: Mapping[str, str] = MappingProxyType(
     {
@@ -41,7 +49,7 @@ class NoScriptedPolicyError(ImpedanceGymError, ValueError):
 
 
 class ScriptedPolicy:
-    """Base of the scripted baselines: ``predict`` returns :meth:`action` for the env's current state.
+    """Base of the scripted baselines: ``predict`` returns :meth:`action` for the observation and the env's state.
 
     Args:
         env: the (single) env the policy acts in; ``env.unwrapped.layout`` is its action layout.
@@ -53,16 +61,16 @@ class ScriptedPolicy:
         self.layout = self.unwrapped.layout
 
     def reset(self) -> None:
-        """Called at the start of each episode; a baseline with state between steps (PegInHole's phase) clears it."""
+        """Called at the start of each episode, after the env's reset; a baseline with state between steps clears it."""
 
-    def action(self) -> np.ndarray:
-        """The action for the env's current state, float64 (layout.size,)."""
+    def action(self, obs: np.ndarray) -> np.ndarray:
+        """The action for observation ``obs`` and the env's current state, float64 (layout.size,)."""
         raise NotImplementedError
 
     def predict(
         self, obs: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
     ) -> tuple[np.ndarray, None]:
-        return self.action().astype(np.float32), None
+        return self.action(obs).astype(np.float32), None
 
 
 class UnitMassApproachPress(ScriptedPolicy):
@@ -87,7 +95,7 @@ class UnitMassApproachPress(ScriptedPolicy):
         self.margin_sigmas = float(margin_sigmas)
         self.stiffness = float(self.layout.gain_values(self.layout.encode())["K"][0])
 
-    def action(self) -> np.ndarray:
+    def action(self, obs: np.ndarray) -> np.ndarray:
         env, state = self.unwrapped, self.unwrapped.state
         estimate, goal = state["surface_estimate"], state["goal"]
         target = estimate + float(np.mean(env.force_band)) / self.stiffness
@@ -111,7 +119,7 @@ class ReachPathFollower(ScriptedPolicy):
         if self.unwrapped.space_name != "cartesian":
             raise ValueError("ReachPathFollower needs space='cartesian'")
 
-    def action(self) -> np.ndarray:
+    def action(self, obs: np.ndarray) -> np.ndarray:
         env = self.unwrapped
         point, _ = env.path((env.elapsed_steps + 1) / env.control_freq)
         increment = (point - env.arm.target.position) / env.trajectory_scale[0]
@@ -120,47 +128,262 @@ class ReachPathFollower(ScriptedPolicy):
 
 
 class DoorHookAndPull(ScriptedPolicy):
-    """Door-v0: hook the handle from above and pull along the door's arc
-    (:func:`impedance_gym.envs.door_v0.scripted_action`, at the env's fixed gains)."""
+    """Door-v0: hook the handle from above and pull along the door's arc (:func:`door_hook_and_pull`), its gain
+    slices at ``gains`` (physical units, as in :meth:`ActionLayout.encode`) or else the fixed gains.
 
-    def action(self) -> np.ndarray:
-        from ..envs.door_v0 import scripted_action
+    Raises:
+        ValueError: the env is not Cartesian (at the first action).
+    """
 
-        return scripted_action(self.env)
+    def __init__(self, env: gym.Env, gains: Mapping[str, Any] | None = None) -> None:
+        super().__init__(env)
+        self.gains = None if gains is None else dict(gains)
+
+    def action(self, obs: np.ndarray) -> np.ndarray:
+        return door_hook_and_pull(self.env, self.gains)
+
+
+def door_hook_and_pull(env: gym.Env, gains: Mapping[str, Any] | None = None) -> np.ndarray:
+    """A hand-written Cartesian policy for Door-v0 (no latch): hook the handle from above and pull along the arc.
+
+    :class:`DoorHookAndPull`'s action. The phase is read from the state alone (the policy keeps no memory). The
+    hook point lies 4 cm behind the handle site (between the bar and the
+    panel) and 1 cm above it, so the closed fingertips reach 2 cm down the
+    back of the bar and the hand clears its top by about 1 cm.
+
+    1. above: move to 8 cm above the hook point;
+    2. lower: once within 1.5 cm of it horizontally, descend to the hook
+       point (at half speed for the last 4 cm);
+    3. pull: once there (or once the door has moved), move the target along
+       the door's arc about the hinge axis, 0.1 rad ahead of the current
+       angle, up to 0.36 rad (short of the 0.4 rad stop).
+
+    Throughout, the hand's yaw follows the panel, so its long side stays
+    parallel to the door. The gains the mode decodes take their values from
+    ``gains`` (physical units, keys ``K``, ``damping_ratio``, ``M``, as in
+    :meth:`ActionLayout.encode`), or else the fixed gains.
+
+    Args:
+        env: a Cartesian DoorEnv, or a wrapper of one.
+
+    Returns:
+        The action, float64, shape ``env.action_space.shape``.
+
+    Raises:
+        ValueError: not Cartesian, or ``gains`` holds a gain the mode does not decode.
+    """
+    door = env.unwrapped
+    if door.space_name != "cartesian":
+        raise ValueError("DoorHookAndPull needs a Cartesian DoorEnv")
+    position, _ = door._ee_pose()
+    target = door.arm.target
+    normal = door.door_normal()
+    up = np.array([0.0, 0.0, 1.0])
+    hook = door.handle_position() - 0.04 * normal + 0.01 * up
+    angle = door.hinge_angle
+    offset = position - hook
+    lateral = float(np.linalg.norm(offset - offset[2] * up))
+    speed = 1.0
+    if angle > 0.03 or (lateral < 0.03 and offset[2] < 0.02):  # hooked (or the door already moving): pull
+        anchor, axis = door.hinge_axis_point()
+        step = min(0.36, angle + 0.1) - angle
+        arm = hook - anchor
+        rotated = (
+            arm * np.cos(step) + np.cross(axis, arm) * np.sin(step) + axis * np.dot(axis, arm) * (1 - np.cos(step))
+        )
+        goal = anchor + rotated
+    elif lateral < 0.015 or (lateral < 0.03 and offset[2] < 0.06):  # above the gap: lower, slowly at the end
+        goal = hook
+        speed = 1.0 if offset[2] > 0.04 else 0.5
+    else:
+        goal = hook + 0.08 * up
+    # Yaw: turn the hand's long (x) axis onto the panel's horizontal tangent.
+    long_axis = target.rotation[:, 0].copy()
+    long_axis[2] = 0.0
+    tangent = np.cross(up, normal)
+    if np.dot(long_axis, tangent) < 0:
+        tangent = -tangent
+    yaw = float(np.arctan2(np.cross(long_axis, tangent)[2], np.dot(long_axis, tangent)))
+    scale_p, scale_r = door.trajectory_scale
+    trajectory = np.zeros(6)
+    trajectory[:3] = np.clip((goal - target.position) / scale_p, -speed, speed)
+    trajectory[5] = np.clip(yaw / scale_r, -1.0, 1.0)
+    return door.layout.encode(trajectory, **(gains or {}))
 
 
 class WipeSweep(ScriptedPolicy):
-    """Wipe-v0: land flat, press ``force`` through the spring, sweep toward the nearest unwiped marker
-    (:class:`impedance_gym.envs.wipe_v0.ScriptedWiper`; ``kwargs`` go to it)."""
+    """Wipe-v0: a fixed-gains wiping heuristic that uses the env's internals, as a baseline and a solvability check.
 
-    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
-        from ..envs.wipe_v0 import ScriptedWiper
+    It turns the tool flat and hovers 4 cm above its first goal until the tool
+    is level within 1.5°. Then it lands at 3 mm per step and presses down: it
+    puts the virtual target ``force / K*z`` below the table top, so the spring
+    gives about ``force``. Then it sweeps, either toward the nearest unwiped
+    marker (``"greedy"``) or over a boustrophedon raster of the dirt area
+    (``"raster"``). In the plane it moves at most ``speed`` per step and changes
+    that step by at most 4 mm per step. Use it with ``gains="fixed"`` and the
+    Cartesian space. It plans its raster at an episode's first step (``env.elapsed_steps == 0``, or after
+    :meth:`reset`), for that episode's table.
 
+    Args:
+        env: a Wipe-v0 env.
+        mode: ``"greedy"`` or ``"raster"``.
+        force: the pressing force aimed for, N.
+        speed: the largest virtual-target move per step, m.
+    """
+
+    def __init__(self, env: gym.Env, mode: str = "greedy", force: float = 10.0, speed: float = 0.012) -> None:
+        if mode not in ("greedy", "raster"):
+            raise ValueError(f"mode must be 'greedy' or 'raster', got {mode!r}")
         super().__init__(env)
-        self.wiper = ScriptedWiper(**kwargs)
+        self.mode, self.force, self.speed = mode, float(force), float(speed)
+        self.slow_height, self.landing_speed, self.max_landing_tilt = 0.04, 0.003, 1.5  # m, m per step, degrees
+        self.max_step_change = 0.004  # m per step, per step
+        self._waypoints: list[np.ndarray] = []
+        self._landed = False
+        self._last_step = np.zeros(2)
 
-    def action(self) -> np.ndarray:
-        return self.wiper(self.env)
+    def reset(self) -> None:
+        """Start a new episode: the next action plans the raster for its table."""
+        self._waypoints = []
+        self._landed = False
+        self._last_step = np.zeros(2)
+
+    def _plan(self) -> None:
+        """Plan the raster for this episode's table."""
+        env = self.unwrapped
+        self._landed = False
+        self._last_step = np.zeros(2)
+        centre = env.table_top
+        # robosuite draws the trail within coverage_factor of the table's half size, less half a line width.
+        config = env.sim_env.task_config
+        half_x = 0.5 * config["table_full_size"][0] * config["coverage_factor"] - config["line_width"] / 2
+        half_y = 0.5 * config["table_full_size"][1] * config["coverage_factor"] - config["line_width"] / 2
+        # The tool's long side (12 cm) lies along its x axis; lanes run across it, 9 cm apart.
+        long_axis = env.flat_rotation[:, 0]
+        across = np.cross([0.0, 0.0, 1.0], long_axis)
+        half_long = abs(long_axis[:2]) @ (half_x, half_y)
+        half_across = abs(across[:2]) @ (half_x, half_y) - 0.02
+        lanes = np.arange(-half_long + 0.04, half_long - 0.04 + 1e-9, 0.09)
+        if len(lanes) == 0 or lanes[-1] < half_long - 0.06:
+            lanes = np.append(lanes, half_long - 0.04)
+        self._waypoints = []
+        for i, offset in enumerate(lanes):
+            ends = (-half_across, half_across) if i % 2 == 0 else (half_across, -half_across)
+            for end in ends:
+                self._waypoints.append(centre[:2] + offset * long_axis[:2] + end * across[:2])
+
+    def action(self, obs: np.ndarray) -> np.ndarray:
+        env = self.unwrapped
+        if env.elapsed_steps == 0 or not self._waypoints:
+            self._plan()
+        target = env.arm.target
+        position, rotation = env._ee_pose()
+        action = np.zeros(env.action_space.shape)
+        scale_p, scale_r = env.trajectory_scale
+        action[3:6] = np.clip(so3_log(env.flat_rotation @ target.rotation.T) / scale_r, -1, 1)
+        stiffness_z = float(env.gains_in_force()["K"][2])
+        goal = np.empty(3)
+        goal[2] = env.table_top[2] - self.force / stiffness_z
+        if self.mode == "greedy":
+            remaining = env._remaining()
+            if len(remaining):
+                goal[:2] = remaining[np.argmin(np.sum((remaining[:, :2] - position[:2]) ** 2, axis=1)), :2]
+            else:
+                goal[:2] = target.position[:2]
+        else:
+            goal[:2] = self._waypoints[0]
+            if self._landed and len(self._waypoints) > 1 and np.linalg.norm(target.position[:2] - goal[:2]) < 0.005:
+                self._waypoints.pop(0)
+                goal[:2] = self._waypoints[0]
+        self._landed = self._landed or position[2] - env.table_top[2] < 0.003
+        tilted = -rotation[2, 2] < np.cos(np.radians(self.max_landing_tilt))  # a tilted tool lands on an edge
+        if not self._landed and (tilted or np.linalg.norm(goal[:2] - target.position[:2]) > 0.01):
+            goal[2] = max(goal[2], env.table_top[2] + self.slow_height)  # hover to the first goal, flat, then land
+        step = goal - target.position
+        step[:2] = np.clip(step[:2], -self.speed, self.speed)
+        # Land softly (an impact spikes the force): below slow_height, descend at most landing_speed per step.
+        height = target.position[2] - env.table_top[2]
+        step[2] = max(step[2], min(self.slow_height - height, 0.0) - self.landing_speed)
+        # Turn smoothly in the plane: a sudden turn of the virtual target saturates the joint torques.
+        change = np.clip(step[:2] - self._last_step, -self.max_step_change, self.max_step_change)
+        step[:2] = self._last_step = self._last_step + change
+        action[:3] = np.clip(step / scale_p, -1, 1)
+        return action
 
 
 class PegAlignAndDescend(ScriptedPolicy):
-    """PegInHole-v0: align over the *observed* hole, then descend under impedance
-    (:class:`impedance_gym.envs.peg_in_hole_v0.ScriptedInsertion`, which reads only the observation;
-    ``kwargs`` go to it). Its gain slices, if any, sit at the middle of the bounds (unit value 0)."""
+    """PegInHole-v0 (Cartesian): align over the *observed* hole, then descend under impedance.
 
-    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
-        from ..envs.peg_in_hole_v0 import ScriptedInsertion
+    It reads only the observation (the noisy hole estimate, the peg's tilt and yaw,
+    the virtual-target offset) and works in every gains mode, holding any gain
+    slices at ``gain_action`` (unit coordinates).
 
+    1. Align: the virtual target goes over the observed hole at the start height,
+       upright and turned to the observed yaw, plus an integral term on the tip's
+       remaining error (low stiffness leaves the arm short of its target: joint
+       friction). The phase ends once the tip is within ``align_tolerance`` of the
+       observed axis, or after ``align_steps`` steps.
+    2. Descend: the lateral target is frozen and the target is lowered towards
+       3.5 cm below the hole's top, ``descent_rate`` per step, slowing to
+       ``contact_rate`` within ``slow_zone`` of the top. The impedance and the
+       chamfer do the rest; there is no search.
+
+    Args:
+        env: the (possibly wrapped) PegInHole env, Cartesian space.
+        descent_rate, contact_rate: m per step.
+        slow_zone: m above the hole's top.
+        align_tolerance: m.
+        align_steps: the most steps spent aligning.
+        gain_action: value of every gain slice of the action, in [-1, 1].
+    """
+
+    def __init__(self, env: gym.Env, descent_rate: float = 0.005, contact_rate: float = 0.002,
+                 slow_zone: float = 0.01, align_tolerance: float = 0.001, align_steps: int = 30,
+                 gain_action: float = 0.0) -> None:  # fmt: skip
+        base = env.unwrapped
+        if base.space_name != "cartesian":
+            raise ValueError("PegAlignAndDescend needs space='cartesian'")
         super().__init__(env)
-        self.insertion = ScriptedInsertion(env, **kwargs)
+        self.offset_slice = base.observation_layout["target_offset"]
+        self.task_slice = base.observation_layout["task"]
+        self.task_entries = base.task_observation_layout.slices()
+        self.scale_p, self.scale_r = base.trajectory_scale
+        self.action_dim = base.action_space.shape[0]
+        self.descent_rate, self.contact_rate, self.slow_zone = descent_rate, contact_rate, slow_zone
+        self.align_tolerance, self.align_steps, self.gain_action = align_tolerance, align_steps, gain_action
+        self.reset()
 
     def reset(self) -> None:
-        self.insertion.reset()
+        """Start a new episode (phase 1)."""
+        self.descending = False
+        self.steps = 0
+        self.bias = np.zeros(2)
 
-    def predict(
-        self, obs: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
-    ) -> tuple[np.ndarray, None]:
-        return self.insertion(obs).astype(np.float32), None
+    def action(self, obs: np.ndarray) -> np.ndarray:
+        task, entries = np.asarray(obs[self.task_slice], dtype=float), self.task_entries
+        to_hole = task[entries["hole_offset"]] * POSITION_SCALE  # observed hole top minus tip, m
+        (axis_x, axis_y), (yaw_error,) = task[entries["tilt"]], task[entries["yaw"]]
+        offset = np.asarray(obs[self.offset_slice], dtype=float)  # virtual target minus measured pose (pos, rot)
+        self.steps += 1
+        if not self.descending:
+            if np.hypot(*to_hole[:2]) < self.align_tolerance or self.steps > self.align_steps:
+                self.descending = True
+            else:
+                self.bias += 0.3 * to_hole[:2]
+        move = np.zeros(3)
+        if self.descending:
+            goal_z = to_hole[2] - (SUCCESS_DEPTH + 0.005)  # relative to the tip
+            rate = self.contact_rate if -to_hole[2] < self.slow_zone else self.descent_rate
+            move[2] = max(-rate, goal_z - offset[2])
+        else:
+            move[:2] = to_hole[:2] + self.bias - offset[:2]
+            move[2] = -offset[2]
+        # Rotation (world frame) that makes the peg vertical and turns it to the observed yaw, minus the target's.
+        turn = np.array([-axis_y, axis_x, -yaw_error]) - offset[3:]
+        action = np.full(self.action_dim, self.gain_action)
+        action[:3] = np.clip(move / self.scale_p, -1.0, 1.0)
+        action[3:6] = np.clip(turn / self.scale_r, -1.0, 1.0)
+        return action
 
 
 def scripted_policy(env: gym.Env, **kwargs: Any) -> ScriptedPolicy:

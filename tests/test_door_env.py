@@ -7,7 +7,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import impedance_gym  # noqa: F401  (registers the ids)
-from impedance_gym.envs.door_v0 import SUCCESS_ANGLE, DoorEnv, scripted_action
+from impedance_gym.envs.door_v0 import SUCCESS_ANGLE, DoorEnv
+from impedance_gym.policies.scripted import door_hook_and_pull
 
 ENV_ID = "impedance_gym/Door-v0"
 TERMS = {"reach", "hinge", "success", "contact_force"}
@@ -20,7 +21,7 @@ def env():
     environment.close()
 
 
-def run_scripted(env, seed, steps, policy=scripted_action):
+def run_scripted(env, seed, steps, policy=door_hook_and_pull):
     env.reset(seed=seed)
     total, flags, infos = 0.0, [], []
     for _ in range(steps):
@@ -48,7 +49,8 @@ def test_registration_time_limit():
 def test_task_observation_layout_at_reset(env):
     obs, info = env.reset(seed=0)
     door = env.unwrapped
-    task = obs[-7:].astype(np.float64)
+    task = obs[door.observation_layout["task"]].astype(np.float64)
+    assert task.shape == (7,)
     handle, ee = door.handle_position(), info["ee_pos"]
     np.testing.assert_allclose(task[:3], handle - ee, atol=1e-6)
     normal = np.r_[task[3:5], 0.0]
@@ -112,7 +114,10 @@ def test_latch_variant_observes_the_handle_and_rewards_turning_it():
     door = environment.unwrapped
     assert door.sim_env.use_latch
     assert obs.shape == (environment.observation_space.shape[0],)
-    assert obs[-1] == pytest.approx(door.latch_angle, abs=1e-6)
+    assert obs[door.observation_layout["task"]][door.task_observation_layout["latch_angle"]] == pytest.approx(
+        door.latch_angle, abs=1e-6
+    )
+    assert door.observation_layout["task"].stop == obs.shape[0]
     _, reward, _, _, info = environment.step(np.zeros(environment.action_space.shape))
     terms = {k.removeprefix("reward/"): v for k, v in info.items() if k.startswith("reward/")}
     assert set(terms) == TERMS | {"latch"} and reward == sum(terms.values())
@@ -146,7 +151,7 @@ def test_pulling_on_past_the_stop_costs_force_only_with_stiff_gains():
 
     def straight_pull(environment):
         door = environment.unwrapped
-        action = scripted_action(environment)
+        action = door_hook_and_pull(environment)
         if door.hinge_angle > 0.03:
             if door.pull_direction is None:
                 door.pull_direction = door.door_normal()

@@ -1,7 +1,8 @@
 """The architecture's dependency rules, read from the source's import statements.
 
 * ``control/`` (the law) imports numpy and the standard library only: no robosuite, MuJoCo or torch.
-* ``envs/`` and ``policies/`` never import ``train`` or ``eval``: those depend on them, not the reverse.
+* ``envs/`` and ``policies/`` never import ``train`` or ``eval``: those depend on them, not the reverse; ``envs/``
+  never imports ``policies/`` (the scripted baselines live there and read the envs).
 * The package's own modules import each other relatively (``from ..control import law``), so that static
   tools (pyright, mypy, jedi) resolve them in a clone, where no ``impedance_gym/`` folder exists.
 """
@@ -88,4 +89,10 @@ def test_the_law_imports_numpy_and_the_standard_library_only():
 def test_lower_layers_never_import_train_or_eval(folder):
     for path, names in imported_modules(folder).items():
         upward = {n for n in names if n.split(".")[:2] in (["impedance_gym", "train"], ["impedance_gym", "eval"])}
+        assert not upward, f"{path} imports {sorted(upward)}"
+
+
+def test_envs_never_import_policies():
+    for path, names in imported_modules("envs").items():
+        upward = {n for n in names if n.split(".")[:2] == ["impedance_gym", "policies"]}
         assert not upward, f"{path} imports {sorted(upward)}"

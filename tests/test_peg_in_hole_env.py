@@ -9,17 +9,9 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import impedance_gym  # noqa: F401  (registers the ids)
-from impedance_gym.envs.peg_in_hole_v0 import (
-    FIXTURE_HEIGHT,
-    PEG_MASS,
-    PEG_WIDTH,
-    START_HEIGHT,
-    SUCCESS_DEPTH,
-    TABLE_TOP,
-    TASK_OBS_DIM,
-    PegInHoleEnv,
-    ScriptedInsertion,
-)
+from impedance_gym.envs.peg_in_hole_v0 import SUCCESS_DEPTH, TASK_OBS_DIM, PegInHoleEnv
+from impedance_gym.envs.scenes.peg_in_hole import FIXTURE_HEIGHT, PEG_MASS, PEG_WIDTH, START_HEIGHT, TABLE_TOP
+from impedance_gym.policies.scripted import PegAlignAndDescend
 
 ENV_ID = "impedance_gym/PegInHole-v0"
 TERMS = {"approach", "descent", "insertion", "success", "excess_force"}
@@ -60,13 +52,13 @@ def geom(env, name):
 
 
 def insert(env, seeds):
-    """Run ScriptedInsertion on each seed until one succeeds; return (seed, infos of that episode) or (None, [])."""
+    """Run PegAlignAndDescend on each seed until one succeeds; return (seed, infos of that episode) or (None, [])."""
     for seed in seeds:
         obs, _ = env.reset(seed=seed)
-        policy = ScriptedInsertion(env)
+        policy = PegAlignAndDescend(env)
         infos = []
         for _ in range(80):
-            obs, reward, terminated, _, info = env.step(policy(obs))
+            obs, reward, terminated, _, info = env.step(policy.action(obs))
             assert not terminated
             assert reward == sum(v for k, v in info.items() if k.startswith("reward/"))  # in the env's order
             infos.append(info)
@@ -187,10 +179,11 @@ def test_start_pose_is_above_the_hole_and_the_observation_matches(fixed_env):
         assert rotation[2, 2] == pytest.approx(-1.0, abs=1e-6)  # the peg points straight down
         shifts.append(base.hole_top[:2] - tip[:2])
         errors.append(base.hole_estimate[:2] - base.hole_top[:2])
-        task = obs[-TASK_OBS_DIM:].astype(float)
-        np.testing.assert_allclose(task[:3], (base.hole_estimate - tip) / 0.01, atol=1e-4)
-        assert task[3] == pytest.approx(-START_HEIGHT / 0.04, abs=1e-5)
-        np.testing.assert_allclose(task[4:8], 0.0, atol=1e-5)  # upright, aligned yaw, t = 0
+        task = base.task_observation_layout.split(obs[base.observation_layout["task"]].astype(float))
+        assert len(obs[base.observation_layout["task"]]) == TASK_OBS_DIM == 8
+        np.testing.assert_allclose(task["hole_offset"], (base.hole_estimate - tip) / 0.01, atol=1e-4)
+        assert task["depth"][0] == pytest.approx(-START_HEIGHT / 0.04, abs=1e-5)
+        np.testing.assert_allclose(np.r_[task["tilt"], task["yaw"], task["time"]], 0.0, atol=1e-5)  # upright, t = 0
     shifts, errors = np.array(shifts), np.array(errors)
     assert np.abs(shifts).max() <= base.hole_randomisation + 1e-9 and np.abs(shifts).max() > 0.003
     assert 0.001 < errors.std() < 0.0035  # hole_position_noise = 2 mm
@@ -219,12 +212,12 @@ def test_walls_hold_a_30_newton_sideways_push_within_a_millimetre(fixed_env):
     half_play = (base.hole_width - PEG_WIDTH) / 2
     outward = base.hole_rotation[:, 0]  # towards the +x wall
     base.set_external_wrench(np.r_[30.0 * outward, 0.0, 0.0, 0.0])
-    policy = ScriptedInsertion(base)
+    policy = PegAlignAndDescend(base)
     policy.descending = True  # hold the depth target
     obs = base._observation()
     forces, gaps = [], []
     for _ in range(15):
-        obs, _, terminated, _, info = base.step(policy(obs))
+        obs, _, terminated, _, info = base.step(policy.action(obs))
         assert not terminated
         forces.append(info["contact_force"])
         gaps.append(base.tip_in_hole_frame()[0] - half_play)  # > 0: the peg's face is inside the wall
@@ -243,10 +236,10 @@ def test_stiff_gains_press_far_harder_than_compliant_ones(fixed_env):
 
     def forces(environment):
         obs, _ = environment.reset(seed=2)
-        policy = ScriptedInsertion(environment)
+        policy = PegAlignAndDescend(environment)
         trace = []
         for _ in range(80):
-            obs, _, _, _, info = environment.step(policy(obs))
+            obs, _, _, _, info = environment.step(policy.action(obs))
             trace.append(info["contact_force"])
         return np.array(trace), info["is_success"]
 

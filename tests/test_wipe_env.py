@@ -10,7 +10,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import impedance_gym  # noqa: F401  (registers the ids)
 from impedance_gym.envs.action_space import GAINS_MODES
 from impedance_gym.envs.feedback import ForceTorqueSensorFeedback
-from impedance_gym.envs.wipe_v0 import EPISODE_STEPS, ScriptedWiper, WipeEnv
+from impedance_gym.envs.wipe_v0 import EPISODE_STEPS, WipeEnv
+from impedance_gym.policies.scripted import WipeSweep
 
 ENV_ID = "impedance_gym/Wipe-v0"
 TERMS = {"wiped", "reach", "force_tracking", "excess_force", "collision"}
@@ -27,11 +28,11 @@ def env():
 def greedy_run(env):
     """One scripted greedy episode (seed 0), recorded: the most expensive thing here, shared by several tests."""
     env.reset(seed=0)
-    policy = ScriptedWiper("greedy")
-    policy.reset(env)
+    policy = WipeSweep(env, "greedy")
+    policy.reset()
     steps = []
-    for _ in range(EPISODE_STEPS):
-        _, reward, terminated, truncated, info = env.step(policy(env))
+    for _ in range(EPISODE_STEPS):  # WipeSweep reads the env, not the observation
+        _, reward, terminated, truncated, info = env.step(policy.action(None))
         steps.append((reward, terminated, truncated, info))
     return steps
 
@@ -102,11 +103,11 @@ def test_two_envs_same_seed_same_rollout():
     trajectories = []
     for environment in (first, second):
         obs, _ = environment.reset(seed=7)
-        policy = ScriptedWiper("greedy")
-        policy.reset(environment)
+        policy = WipeSweep(environment, "greedy")
+        policy.reset()
         trajectory = [obs]
         for _ in range(15):
-            trajectory.append(environment.step(policy(environment))[0])
+            trajectory.append(environment.step(policy.action(None))[0])
         trajectories.append(np.array(trajectory))
         environment.close()
     np.testing.assert_array_equal(*trajectories)
@@ -115,7 +116,8 @@ def test_two_envs_same_seed_same_rollout():
 def test_task_observation_layout(env):
     obs, info = env.reset(seed=3)
     wipe = env.unwrapped
-    task = obs[-12:].astype(np.float64)
+    task = obs[wipe.observation_layout["task"]].astype(np.float64)
+    assert task.shape == (12,)
     ee = info["ee_pos"]
     np.testing.assert_allclose(task[:3], ee - wipe.table_top, atol=1e-6)
     assert task[3] == pytest.approx(-wipe.force_target / 10.0, abs=1e-6)  # no contact: zero force, minus the target
@@ -165,11 +167,11 @@ def test_scripted_greedy_wipes_most_of_the_trail(greedy_run):
 
 def test_sensor_reads_the_contact_force_while_pressing(env):
     env.reset(seed=0)
-    policy = ScriptedWiper("greedy")
-    policy.reset(env)
+    policy = WipeSweep(env, "greedy")
+    policy.reset()
     in_contact = 0
     for _ in range(EPISODE_STEPS):
-        *_, info = env.step(policy(env))
+        *_, info = env.step(policy.action(None))
         in_contact = in_contact + 1 if info["in_contact"] else 0
         if in_contact == 10:
             break
@@ -188,20 +190,20 @@ def test_sensor_reads_the_contact_force_while_pressing(env):
 
 def test_scripted_raster_wipes_some_markers(env):
     env.reset(seed=1)
-    policy = ScriptedWiper("raster")
-    policy.reset(env)
+    policy = WipeSweep(env, "raster")
+    policy.reset()
     for _ in range(EPISODE_STEPS):
-        *_, info = env.step(policy(env))
+        *_, info = env.step(policy.action(None))
     assert info["wiped_count"] > 0
 
 
 def test_success_fraction():
     environment = gym.make(ENV_ID, gains="fixed", success_fraction=0.05)
     environment.reset(seed=0)
-    policy = ScriptedWiper("greedy")
-    policy.reset(environment)
+    policy = WipeSweep(environment, "greedy")
+    policy.reset()
     for _ in range(EPISODE_STEPS):
-        *_, info = environment.step(policy(environment))
+        *_, info = environment.step(policy.action(None))
         if info["wiped_count"] >= 5:
             break
     assert info["is_success"] and info["wiped_fraction"] < 1.0
@@ -220,4 +222,4 @@ def test_bad_arguments_raise():
     with pytest.raises(ValueError, match="success_fraction must be in"):
         gym.make(ENV_ID, success_fraction=0.0)
     with pytest.raises(ValueError, match="mode must be"):
-        ScriptedWiper("spiral")
+        WipeSweep(None, "spiral")  # checked before the env is read
