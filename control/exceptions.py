@@ -23,3 +23,11 @@ class NonFiniteError(ImpedanceGymError, ValueError):
 
 class InvalidGainsError(ImpedanceGymError, ValueError):
     """Impedance gains are not symmetric, not (semi)definite, negative or badly bounded."""
+
+
+class InvalidTaskArgumentError(ImpedanceGymError, ValueError):
+    """A task's keyword argument is out of its range (``impedance_gym.envs.task_terms``)."""
+
+
+class InvalidRewardWeightError(InvalidTaskArgumentError):
+    """A reward weight is negative or not finite."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import cache
 from typing import NamedTuple
 
 
@@ -21,6 +22,17 @@ ENVIRONMENTS: tuple[EnvRegistration, ...] = (
     EnvRegistration("impedance_gym/PegInHole-v0", "impedance_gym.envs.peg_in_hole_v0:PegInHoleEnv", 100),
 )
 """Every environment impedance_gym registers (add a row per new task file)."""
+
+
+@cache
+def registered_episode_steps(env_class: type) -> int | None:
+    """The ``max_episode_steps`` of the :data:`ENVIRONMENTS` row whose entry point is ``env_class`` or the nearest
+    of its bases (None if no row names one): the one place a task's episode length is stated."""
+    for cls in env_class.__mro__:
+        for row in ENVIRONMENTS:
+            if row.entry_point == f"{cls.__module__}:{cls.__qualname__}":
+                return row.max_episode_steps
+    return None
 
 
 EPISODE_LENGTH_WRAPPER = "impedance_gym.envs.episode_length:EpisodeLength"

@@ -71,7 +71,8 @@ index  task entry                                                 unit
 =====  =========================================================  ======
 
 ## Rewards
-Weighted terms, in ``info["reward/<name>"]``; they sum to the reward:
+Weighted terms, in ``info["reward/<name>"]``; they sum to the reward (the factors below are the
+default weights, see Arguments):
 
 * ``reach``: ``0.25 * (1 - tanh(10 d))``, d the distance from the end
   effector to the handle site (m) (robosuite's reaching term).
@@ -113,6 +114,21 @@ are multiples of the arm's own inertia per axis (default 0.75 to 4),
 ``fixed_gains["M"]`` is in kg and kg·m²; ``max_spring_wrench`` defaults to
 (40 N, 4 N·m) per axis. Door defaults to
 ``inertia_floor=None`` (the hook is compliant; a floored M* of ~50 kg made the pull too sluggish).
+Reward weights (Gymnasium MuJoCo v5 style; each finite and >= 0, else
+:class:`~impedance_gym.control.exceptions.InvalidRewardWeightError`; the sign of a
+term is the task's, its weight only scales it, and :meth:`worst_step_reward`,
+hence the divergence penalty, follows the weights):
+
+=============================  =======  ============================================================
+argument                       default  scales the term
+=============================  =======  ============================================================
+``reach_reward_weight``        0.25     ``reach``
+``hinge_reward_weight``        0.5      ``hinge``
+``latch_reward_weight``        0.25     ``latch`` (with ``use_latch=True``)
+``success_reward_weight``      1.0      ``success``
+``contact_force_cost_weight``  1.0      ``contact_force`` (its floor is ``-w``)
+=============================  =======  ============================================================
+
 Panda only: the hook, the wrist offset and the hook point of
 :class:`~impedance_gym.policies.scripted.DoorHookAndPull` rely on the Panda's hand and finger geometry.
 
@@ -134,10 +150,10 @@ import numpy as np
 
 from .observation_layout import ObservationLayout
 from .robosuite_env import RobosuiteImpedanceEnv
+from .task_terms import capped_excess, non_negative, positive, reward_weights
 
 SUCCESS_ANGLE = 0.3  # rad, robosuite's Door._check_success
 FORCE_LIMIT = 50.0  # N
-REACH_WEIGHT, HINGE_WEIGHT, LATCH_WEIGHT, SUCCESS_WEIGHT, FORCE_WEIGHT = 0.25, 0.5, 0.25, 1.0, 1.0
 
 
 class DoorEnv(RobosuiteImpedanceEnv):
@@ -150,22 +166,32 @@ class DoorEnv(RobosuiteImpedanceEnv):
     # The hook meets the handle through the fingers, not a stiff face, and the floor's ~50 kg M* made the
     # pull too sluggish for fixed gains to open the door in an episode: no floor unless asked for.
     default_inertia_floor = None
-    default_episode_steps = 150
     #: added to the last (wrist) joint's start angle, so the fingers line up along the handle (rad).
     wrist_offset = -0.5 * np.pi
 
     def _configure_task(
-        self, use_latch: bool = False, force_limit: float = FORCE_LIMIT, force_penalty_span: float = 50.0
+        self,
+        use_latch: bool = False,
+        force_limit: float = FORCE_LIMIT,
+        force_penalty_span: float = 50.0,
+        reach_reward_weight: float = 0.25,
+        hinge_reward_weight: float = 0.5,
+        latch_reward_weight: float = 0.25,
+        success_reward_weight: float = 1.0,
+        contact_force_cost_weight: float = 1.0,
     ) -> None:
         if not isinstance(use_latch, (bool, np.bool_)):
             raise TypeError(f"use_latch must be a bool, got {use_latch!r}")
-        if not (np.isfinite(force_limit) and force_limit >= 0):
-            raise ValueError(f"force_limit must be finite and >= 0, got {force_limit!r}")
-        if not (np.isfinite(force_penalty_span) and force_penalty_span > 0):
-            raise ValueError(f"force_penalty_span must be finite and > 0, got {force_penalty_span!r}")
+        self.force_limit = non_negative("force_limit", force_limit)
+        self.force_penalty_span = positive("force_penalty_span", force_penalty_span)
+        self.weights = reward_weights(
+            reach=("reach_reward_weight", reach_reward_weight),
+            hinge=("hinge_reward_weight", hinge_reward_weight),
+            latch=("latch_reward_weight", latch_reward_weight),
+            success=("success_reward_weight", success_reward_weight),
+            contact_force=("contact_force_cost_weight", contact_force_cost_weight),
+        )
         self.use_latch = bool(use_latch)
-        self.force_limit = float(force_limit)
-        self.force_penalty_span = float(force_penalty_span)
         self.robosuite_kwargs = {**type(self).robosuite_kwargs, "use_latch": self.use_latch}
 
     @property
@@ -226,20 +252,22 @@ class DoorEnv(RobosuiteImpedanceEnv):
         angle = self.hinge_angle
         self.max_hinge_angle = max(self.max_hinge_angle, angle)
         distance = float(np.linalg.norm(self.handle_position() - self._ee_pose()[0]))
-        excess = (self.contact_force() - self.force_limit) / self.force_penalty_span
+        w = self.weights
+        excess = capped_excess(self.contact_force(), self.force_limit, self.force_penalty_span, 1.0)
         terms = {
-            "reach": REACH_WEIGHT * (1.0 - float(np.tanh(10.0 * distance))),
-            "hinge": HINGE_WEIGHT * float(np.clip(angle / SUCCESS_ANGLE, 0.0, 1.0)),
+            "reach": w["reach"] * (1.0 - float(np.tanh(10.0 * distance))),
+            "hinge": w["hinge"] * float(np.clip(angle / SUCCESS_ANGLE, 0.0, 1.0)),
         }
         if self.use_latch:
-            terms["latch"] = LATCH_WEIGHT * float(np.clip(abs(self.latch_angle) / (0.5 * np.pi), 0.0, 1.0))
-        terms["success"] = SUCCESS_WEIGHT * float(angle > SUCCESS_ANGLE)
-        terms["contact_force"] = 0.0 - FORCE_WEIGHT * float(np.clip(excess, 0.0, 1.0))  # 0.0 -: no -0.0
+            terms["latch"] = w["latch"] * float(np.clip(abs(self.latch_angle) / (0.5 * np.pi), 0.0, 1.0))
+        terms["success"] = w["success"] * float(angle > SUCCESS_ANGLE)
+        terms["contact_force"] = 0.0 - w["contact_force"] * excess  # 0.0 -: no -0.0
         return terms
 
     def worst_step_reward(self) -> float:
-        """-1: the contact-force term at its floor (every other term is >= 0)."""
-        return -FORCE_WEIGHT
+        """-1 by default (``-contact_force_cost_weight``): the contact-force term at its floor (every other term
+        is >= 0)."""
+        return -self.weights["contact_force"]
 
     def _is_success(self) -> bool:
         return self.hinge_angle > SUCCESS_ANGLE

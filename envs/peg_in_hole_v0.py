@@ -59,7 +59,8 @@ index  task entry
 =====  ==========================================================================
 
 ## Rewards
-Per step, with ``lateral`` the distance of the tip from the true hole axis,
+The factors below are the default weights (see Arguments). Per step, with
+``lateral`` the distance of the tip from the true hole axis,
 ``depth`` the tip's depth below the hole's top, and ``F`` the magnitude of the
 true contact force on the peg averaged over the step's physics steps (the
 peak over the physics steps of the true external force on the tool, peg
@@ -110,6 +111,21 @@ default ``"Panda"``; any robosuite single arm: Sawyer, IIWA, UR5e, Kinova3 ...),
   error (drawn once per episode). A square peg enters a hole 1 mm wider only
   within about ±2.9° of the hole's yaw.
 
+Reward weights (Gymnasium MuJoCo v5 style; each finite and >= 0, else
+:class:`~impedance_gym.control.exceptions.InvalidRewardWeightError`; the sign of a
+term is the task's, its weight only scales it, and :meth:`worst_step_reward`,
+hence the divergence penalty, follows the weights):
+
+============================  =======  ============================================================
+argument                      default  scales the term
+============================  =======  ============================================================
+``approach_reward_weight``    0.5      ``approach`` (its limit is ``-w``)
+``descent_reward_weight``     0.5      ``descent``
+``insertion_reward_weight``   1.0      ``insertion``
+``success_reward_weight``     1.0      ``success``
+``excess_force_cost_weight``  1.0      ``excess_force`` (its cap is ``-2 w``)
+============================  =======  ============================================================
+
 ``gain_bounds["M"]`` are multiples of the arm's own inertia per axis (default
 0.75 to 4, above the 0.6 inertia floor: the inertia action acts in contact);
 ``fixed_gains["M"]`` is in kg and kg·m². ``max_spring_wrench`` defaults to
@@ -147,8 +163,8 @@ from .scenes.peg_in_hole import (
     quat_from_matrix,
     rot_z,
 )
+from .task_terms import capped_excess, in_range, reward_weights
 
-EPISODE_STEPS = 100
 SUCCESS_DEPTH = 0.03  # m
 FORCE_LIMIT = 40.0  # N
 FORCE_SCALE = 40.0  # N of excess per unit of penalty
@@ -169,7 +185,6 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
 
     robosuite_task = ImpedancePegInHoleScene.__name__
     trajectory_scale = (0.01, 0.05)
-    default_episode_steps = EPISODE_STEPS
     gripper_action = 0.0
     task_observation_layout = TASK_OBSERVATION
 
@@ -181,26 +196,25 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
         hole_randomisation: float = 0.005,
         hole_yaw_randomisation: float = 0.0,
         hole_yaw_noise: float = 0.0,
+        approach_reward_weight: float = 0.5,
+        descent_reward_weight: float = 0.5,
+        insertion_reward_weight: float = 1.0,
+        success_reward_weight: float = 1.0,
+        excess_force_cost_weight: float = 1.0,
     ) -> None:
-        checks = {
-            "clearance": (clearance, 0.0, 0.01, False),
-            "chamfer": (chamfer, 0.0, 0.01, True),
-            "hole_position_noise": (hole_position_noise, 0.0, 0.02, True),
-            "hole_randomisation": (hole_randomisation, 0.0, 0.03, True),
-            "hole_yaw_randomisation": (hole_yaw_randomisation, 0.0, math.pi / 4, True),
-            "hole_yaw_noise": (hole_yaw_noise, 0.0, 0.2, True),
-        }
-        for name, (value, low, high, closed) in checks.items():
-            value = float(value)
-            if not (np.isfinite(value) and (low <= value if closed else low < value) and value <= high):
-                bracket = "[" if closed else "("
-                raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
-        self.clearance = float(clearance)
-        self.chamfer = float(chamfer)
-        self.hole_position_noise = float(hole_position_noise)
-        self.hole_randomisation = float(hole_randomisation)
-        self.hole_yaw_randomisation = float(hole_yaw_randomisation)
-        self.hole_yaw_noise = float(hole_yaw_noise)
+        self.clearance = in_range("clearance", clearance, 0.0, 0.01, low_open=True)
+        self.chamfer = in_range("chamfer", chamfer, 0.0, 0.01)
+        self.hole_position_noise = in_range("hole_position_noise", hole_position_noise, 0.0, 0.02)
+        self.hole_randomisation = in_range("hole_randomisation", hole_randomisation, 0.0, 0.03)
+        self.hole_yaw_randomisation = in_range("hole_yaw_randomisation", hole_yaw_randomisation, 0.0, math.pi / 4)
+        self.hole_yaw_noise = in_range("hole_yaw_noise", hole_yaw_noise, 0.0, 0.2)
+        self.weights = reward_weights(
+            approach=("approach_reward_weight", approach_reward_weight),
+            descent=("descent_reward_weight", descent_reward_weight),
+            insertion=("insertion_reward_weight", insertion_reward_weight),
+            success=("success_reward_weight", success_reward_weight),
+            excess_force=("excess_force_cost_weight", excess_force_cost_weight),
+        )
         self.hole_width = PEG_WIDTH + self.clearance
         self.force_limit = FORCE_LIMIT
         self.robosuite_kwargs = {"clearance": self.clearance, "chamfer": self.chamfer}
@@ -271,17 +285,20 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
         force = self._contact_force()[0]
         misalignment = min(g["lateral"] / 0.01, 1.0)
         height = max(0.0, -g["depth"])
+        w = self.weights
         return {
-            "approach": -0.5 * g["lateral"] / (g["lateral"] + 0.01),
-            "descent": 0.5 * (1.0 - misalignment) * float(np.clip(1.0 - height / START_HEIGHT, 0.0, 1.0)),
-            "insertion": float(np.clip(g["depth"] / SUCCESS_DEPTH, 0.0, 1.0)) if g["inside"] else 0.0,
-            "success": 1.0 if self._is_success() else 0.0,
-            "excess_force": -min(max(0.0, force - self.force_limit) / FORCE_SCALE, FORCE_PENALTY_CAP),
+            "approach": -w["approach"] * g["lateral"] / (g["lateral"] + 0.01),
+            "descent": w["descent"] * (1.0 - misalignment) * float(np.clip(1.0 - height / START_HEIGHT, 0.0, 1.0)),
+            "insertion": w["insertion"]
+            * (float(np.clip(g["depth"] / SUCCESS_DEPTH, 0.0, 1.0)) if g["inside"] else 0.0),
+            "success": w["success"] * (1.0 if self._is_success() else 0.0),
+            "excess_force": -w["excess_force"] * capped_excess(force, self.force_limit, FORCE_SCALE, FORCE_PENALTY_CAP),
         }
 
     def worst_step_reward(self) -> float:
-        """-2.5: ``approach`` at its -0.5 limit and ``excess_force`` at its cap (the other terms are >= 0)."""
-        return -0.5 - FORCE_PENALTY_CAP
+        """-2.5 by default: ``approach`` at its ``-approach_reward_weight`` limit and ``excess_force`` at its cap
+        (the other terms are >= 0)."""
+        return -self.weights["approach"] - self.weights["excess_force"] * FORCE_PENALTY_CAP
 
     def _is_success(self) -> bool:
         g = self._geometry()

@@ -24,9 +24,9 @@ path velocity (3, m/s), episode time fraction (1: steps taken / the time limit
 ``max_episode_steps``, as registered or as given to ``gym.make``).
 
 ## Rewards
-* ``tracking``: ``-min(|x_ee - p(t)|, 1 m) / 0.05 m`` (weight 1; the cap only
+* ``tracking``: ``-min(|x_ee - p(t)|, 1 m) / 0.05 m`` (weight 1, ``tracking_cost_weight``; the cap only
   bounds the term, an arm 1 m off its path has failed anyway).
-* ``orientation``: ``-0.1 * angle from the start orientation / 0.5 rad``.
+* ``orientation``: ``-0.1 * angle from the start orientation / 0.5 rad`` (0.1: ``orientation_cost_weight``).
 
 So a stable step earns at least ``-20 - 0.1 pi / 0.5 = -20.63``
 (:meth:`ReachEnv.worst_step_reward`). A step on which the simulation diverges
@@ -57,6 +57,18 @@ multiples of the arm's own inertia per axis (default 0.75 to 4);
 ``fixed_gains["M"]`` is in kg and kg·m². Any robosuite arm works
 (Panda, Sawyer, IIWA, UR5e, Kinova3, ...).
 
+Reward weights (Gymnasium MuJoCo v5 style; each finite and >= 0, else
+:class:`~impedance_gym.control.exceptions.InvalidRewardWeightError`; the sign of a
+term is the task's, its weight only scales it, and :meth:`worst_step_reward`,
+hence the divergence penalty, follows the weights):
+
+===========================  =======  ============================================================
+argument                     default  scales the term
+===========================  =======  ============================================================
+``tracking_cost_weight``     1.0      ``tracking``: ``-w * min(error, 1 m) / 0.05 m``
+``orientation_cost_weight``  0.1      ``orientation``: ``-w * angle / 0.5 rad``
+===========================  =======  ============================================================
+
 ## Version history
 * v0: initial release. Revised in place (nothing depended on it yet, issue 10):
   the virtual target's fixed 5 cm / 0.3 rad bound became the spring-wrench
@@ -76,12 +88,12 @@ from ..control import so3_log
 from .observation_layout import ObservationLayout
 from .robosuite_env import RobosuiteImpedanceEnv
 from .scenes.reach import ImpedanceReachScene
+from .task_terms import interval, reward_weights
 
-EPISODE_STEPS = 100
 SUCCESS_ERROR = 0.01  # m
 TRACKING_CAP = 1.0  # m, the largest error the tracking term counts
 TRACKING_SCALE = 0.05  # m
-ORIENTATION_WEIGHT, ORIENTATION_SCALE = 0.1, 0.5  # -, rad
+ORIENTATION_SCALE = 0.5  # rad
 
 
 class ReachEnv(RobosuiteImpedanceEnv):
@@ -89,14 +101,19 @@ class ReachEnv(RobosuiteImpedanceEnv):
 
     robosuite_task = ImpedanceReachScene.__name__
     default_inertia_floor = None  # free space: no stiff contact for the delayed force loop to chatter on
-    default_episode_steps = EPISODE_STEPS
     task_observation_layout = ObservationLayout((("path_offset", 3), ("path_velocity", 3), ("time", 1)))
 
-    def _configure_task(self, radius_range: tuple[float, float] = (0.05, 0.08)) -> None:
-        low, high = (float(r) for r in radius_range)
-        if not 0 < low <= high:
-            raise ValueError(f"radius_range must satisfy 0 < low <= high, got {radius_range!r}")
-        self.radius_range = (low, high)
+    def _configure_task(
+        self,
+        radius_range: tuple[float, float] = (0.05, 0.08),
+        tracking_cost_weight: float = 1.0,
+        orientation_cost_weight: float = 0.1,
+    ) -> None:
+        self.radius_range = interval("radius_range", radius_range, positive=True)
+        self.weights = reward_weights(
+            tracking=("tracking_cost_weight", tracking_cost_weight),
+            orientation=("orientation_cost_weight", orientation_cost_weight),
+        )
 
     def _reset_task(self) -> None:
         rng = self.np_random
@@ -134,14 +151,16 @@ class ReachEnv(RobosuiteImpedanceEnv):
         error = self._tracking_error()
         self.error_sum += error
         angle = float(np.linalg.norm(so3_log(self._ee_pose()[1] @ self.start_rotation.T)))
+        w = self.weights
         return {
-            "tracking": -min(error, TRACKING_CAP) / TRACKING_SCALE,
-            "orientation": -ORIENTATION_WEIGHT * angle / ORIENTATION_SCALE,
+            "tracking": -w["tracking"] * min(error, TRACKING_CAP) / TRACKING_SCALE,
+            "orientation": -w["orientation"] * angle / ORIENTATION_SCALE,
         }
 
     def worst_step_reward(self) -> float:
-        """-20.63: the tracking term at its 1 m cap plus the orientation term at pi rad."""
-        return -TRACKING_CAP / TRACKING_SCALE - ORIENTATION_WEIGHT * np.pi / ORIENTATION_SCALE
+        """-20.63 by default: the tracking term at its 1 m cap plus the orientation term at pi rad."""
+        w = self.weights
+        return -w["tracking"] * TRACKING_CAP / TRACKING_SCALE - w["orientation"] * np.pi / ORIENTATION_SCALE
 
     def _is_success(self) -> bool:
         return self.elapsed_steps > 0 and self.error_sum / self.elapsed_steps < SUCCESS_ERROR

@@ -34,6 +34,7 @@ from gymnasium.utils import EzPickle
 from ..control import so3_exp, so3_log
 from ..control.exceptions import InvalidGainsError, NonFiniteError, ShapeError
 from ..control.stability import DEFAULT_INERTIA_FLOOR
+from . import registered_episode_steps
 from .action_space import (
     DEFAULT_GAIN_RATE_LIMIT,
     ActionLayout,
@@ -186,8 +187,8 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
     #: the task's ``max_spring_wrench`` defaults: Cartesian (N, N·m) per axis, joint N·m per joint.
     default_max_spring_wrench: ClassVar[tuple[float, float]] = DEFAULT_MAX_SPRING_WRENCH
     default_max_spring_torque: ClassVar[float] = DEFAULT_MAX_SPRING_TORQUE
-    #: the episode length when the registration's time limit is unknown (``episode_steps``).
-    default_episode_steps: ClassVar[int] = 100
+    #: the episode length of a class no registration row names, when ``gym.make`` applied no time limit.
+    unregistered_episode_steps: ClassVar[int] = 100
     #: the task's contact-force limit, N (None: it has none); tasks with a limit set it per instance.
     force_limit: float | None = None
     #: gripper action held every step (robosuite's -1 open .. 1 closed), None if the gripper has no dof.
@@ -367,8 +368,14 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
     def episode_steps(self) -> int:
         """T, the episode length in policy steps: the time limit ``gym.make`` applied (``max_episode_steps``,
         registered or overridden; set by :class:`~impedance_gym.envs.episode_length.EpisodeLength`), else
-        ``default_episode_steps``. The time-fraction observation and the divergence penalty use it."""
+        :attr:`default_episode_steps`. The time-fraction observation and the divergence penalty use it."""
         return self._episode_steps or self.default_episode_steps
+
+    @property
+    def default_episode_steps(self) -> int:
+        """The registration's ``max_episode_steps`` for this class (:data:`impedance_gym.envs.ENVIRONMENTS`), or
+        ``unregistered_episode_steps`` for a class no row names."""
+        return registered_episode_steps(type(self)) or self.unregistered_episode_steps
 
     def set_episode_steps(self, steps: int | None) -> None:
         """Set :attr:`episode_steps` (None: back to ``default_episode_steps``); takes effect at the next reset

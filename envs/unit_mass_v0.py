@@ -209,6 +209,7 @@ import numpy as np
 from ..control import ImpedanceGains, JointTarget, ModelTerms, NonFiniteError, joint_impedance_torque
 from ..control.trajectory import hermite_weights
 from ..control.validation import as_array
+from . import registered_episode_steps
 from .action_space import (
     GAIN_KEYS,
     ActionLayout,
@@ -218,6 +219,7 @@ from .action_space import (
     check_gains_mode,
 )
 from .observation_layout import ObservationLayout
+from .task_terms import interval, non_negative, positive, reward_weights
 
 VIRTUAL_RANGE = (-0.2, 0.8)
 """Limits of the virtual-trajectory goal q*, m."""
@@ -255,31 +257,6 @@ class PhysicsSample(NamedTuple):
     K: float
     B: float
     M: float
-
-
-def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return value
-
-
-def _non_negative(name: str, value: float) -> float:
-    value = float(value)
-    if not (np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
-    return value
-
-
-def _interval(name: str, value: tuple[float, float], *, positive: bool = False) -> tuple[float, float]:
-    if len(value) != 2:
-        raise ValueError(f"{name} must be a (low, high) pair, got {value!r}")
-    low, high = float(value[0]), float(value[1])
-    if not (np.isfinite(low) and np.isfinite(high) and low <= high):
-        raise ValueError(f"{name} must be a finite (low, high) pair with low <= high, got {value!r}")
-    if positive and low <= 0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    return low, high
 
 
 class UnitMassEnv(gym.Env):
@@ -320,35 +297,35 @@ class UnitMassEnv(gym.Env):
             mode=check_gains_mode(gains),
             rate_limit=GainRateLimit.from_mapping(gain_rate_limit, 1),
         )
-        self.control_freq = _positive("control_freq", control_freq)
-        self.physics_freq = _positive("physics_freq", physics_freq)
+        self.control_freq = positive("control_freq", control_freq)
+        self.physics_freq = positive("physics_freq", physics_freq)
         ratio = self.physics_freq / self.control_freq
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(f"physics_freq must be a multiple of control_freq, got {physics_freq} and {control_freq}")
         self.n_substeps = round(ratio)
         self.dt = 1.0 / self.physics_freq
         self.control_period = self.n_substeps * self.dt
-        self.horizon = None if horizon is None else _positive("horizon", horizon)
+        self.horizon = None if horizon is None else positive("horizon", horizon)
         self._episode_steps: int | None = None
-        self.max_increment = _positive("max_increment", max_increment)
-        self.surface_range = _interval("surface_range", surface_range, positive=True)
-        self.surface_noise = _non_negative("surface_noise", surface_noise)
-        self.wall_stiffness = _positive("wall_stiffness", wall_stiffness)
-        self.wall_damping = _non_negative("wall_damping", wall_damping)
-        self.force_band = _interval("force_band", force_band)
-        self.force_limit = _positive("force_limit", force_limit)
+        self.max_increment = positive("max_increment", max_increment)
+        self.surface_range = interval("surface_range", surface_range, positive=True)
+        self.surface_noise = non_negative("surface_noise", surface_noise)
+        self.wall_stiffness = positive("wall_stiffness", wall_stiffness)
+        self.wall_damping = non_negative("wall_damping", wall_damping)
+        self.force_band = interval("force_band", force_band)
+        self.force_limit = positive("force_limit", force_limit)
         if self.force_band[1] > self.force_limit:
             raise ValueError(f"force_band must lie below force_limit, got {force_band} and {force_limit}")
-        self.hold_time = _positive("hold_time", hold_time)
-        self.force_noise = _non_negative("force_noise", force_noise)
-        self.reset_noise_scale = _non_negative("reset_noise_scale", reset_noise_scale)
+        self.hold_time = positive("hold_time", hold_time)
+        self.force_noise = non_negative("force_noise", force_noise)
+        self.reset_noise_scale = non_negative("reset_noise_scale", reset_noise_scale)
         self.terminate_on_force_limit = bool(terminate_on_force_limit)
-        self.reward_weights = {
-            "force": _non_negative("force_reward_weight", force_reward_weight),
-            "progress": _non_negative("progress_reward_weight", progress_reward_weight),
-            "over_limit": _non_negative("over_limit_penalty", over_limit_penalty),
-            "action_rate": _non_negative("action_rate_cost_weight", action_rate_cost_weight),
-        }
+        self.reward_weights = reward_weights(
+            force=("force_reward_weight", force_reward_weight),
+            progress=("progress_reward_weight", progress_reward_weight),
+            over_limit=("over_limit_penalty", over_limit_penalty),
+            action_rate=("action_rate_cost_weight", action_rate_cost_weight),
+        )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
@@ -444,15 +421,13 @@ class UnitMassEnv(gym.Env):
         }
 
     # -- episode length -------------------------------------------------------------------------
-    default_episode_steps: ClassVar[int] = 60
-
     @property
     def episode_steps(self) -> int:
-        """T, the time limit in policy steps (``gym.make``'s ``max_episode_steps``; 60 if unknown)."""
-        return self._episode_steps or self.default_episode_steps
+        """T, the time limit in policy steps (``gym.make``'s ``max_episode_steps``; else the registration's, 60)."""
+        return self._episode_steps or registered_episode_steps(UnitMassEnv)
 
     def set_episode_steps(self, steps: int | None) -> None:
-        """Set :attr:`episode_steps` (None: the default 60); called by ``EpisodeLength`` at ``gym.make``."""
+        """Set :attr:`episode_steps` (None: the registration's 60); called by ``EpisodeLength`` at ``gym.make``."""
         if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1):
             raise ValueError(f"episode steps must be a positive integer or None, got {steps!r}")
         self._episode_steps = None if steps is None else int(steps)
@@ -481,7 +456,7 @@ class UnitMassEnv(gym.Env):
         surface = float(rng.uniform(*self.surface_range))
         error = self.surface_noise * float(rng.normal())
         if "surface_position" in options:
-            surface = _positive("surface_position", options["surface_position"])
+            surface = positive("surface_position", options["surface_position"])
         estimate = surface + error
         if "surface_estimate" in options:
             estimate = float(as_array("surface_estimate", options["surface_estimate"], ()))

@@ -63,7 +63,8 @@ task's 12 entries:
 The normal force is ``-wrench[2]``: pressing down gives a positive value.
 
 ## Rewards
-The reward is the sum of these weighted terms (each one is in
+The reward is the sum of these weighted terms (the factors are the default
+weights, see Arguments; each term is in
 ``info["reward/<name>"]``). ``F_n`` is the true normal force, the
 simulator's contact force on the tool, positive when pressing. ``|F|`` is the
 norm of that contact force.
@@ -114,7 +115,22 @@ plus:
 - ``table_height_range``: m, default (-0.02, 0.02);
 - ``force_band``: N, default (5, 15);
 - ``force_limit``: N, default 40;
-- ``success_fraction``: default 1.0.
+- ``success_fraction``: default 1.0, in (0, 1].
+
+Reward weights (Gymnasium MuJoCo v5 style; each finite and >= 0, else
+:class:`~impedance_gym.control.exceptions.InvalidRewardWeightError`; the sign of a
+term is the task's, its weight only scales it, and :meth:`worst_step_reward`,
+hence the divergence penalty, follows the weights):
+
+==============================  =======  ============================================================
+argument                        default  scales the term
+==============================  =======  ============================================================
+``wiped_reward_weight``         1.0      ``wiped`` (per marker)
+``reach_reward_weight``         0.1      ``reach``
+``force_tracking_cost_weight``  0.01     ``force_tracking`` (per N outside the band)
+``excess_force_cost_weight``    0.05     ``excess_force`` (per N over the limit)
+``collision_cost_weight``       1.0      ``collision``
+==============================  =======  ============================================================
 
 ``gain_bounds["M"]`` are multiples of the arm's own inertia per axis (default
 0.75 to 4: above the 0.6 floor, so the inertia action acts in contact);
@@ -143,11 +159,11 @@ import mujoco
 import numpy as np
 from robosuite.environments.manipulation.wipe import DEFAULT_WIPE_CONFIG
 
+from ..control.exceptions import InvalidTaskArgumentError
 from .observation_layout import ObservationLayout
 from .robosuite_env import RobosuiteImpedanceEnv
+from .task_terms import band_distance, capped_excess, in_range, interval, reward_weights
 
-EPISODE_STEPS = 200
-WEIGHTS = {"wiped": 1.0, "reach": 0.1, "force_tracking": 0.01, "excess_force": 0.05, "collision": 1.0}
 REACH_LENGTH = 0.05  # m, the tanh scale of the reach term
 PENALTY_CAP = 100.0  # N, the largest force excess either force term counts
 CONTACT_THRESHOLD = 1.0  # N, robosuite's Wipe contact_threshold
@@ -163,7 +179,6 @@ class WipeEnv(RobosuiteImpedanceEnv):
         "task_config": {**DEFAULT_WIPE_CONFIG, "early_terminations": False},
     }
     gripper_action = None  # the wiping tool has no actuated dof
-    default_episode_steps = EPISODE_STEPS
     task_observation_layout = ObservationLayout(
         (("table_offset", 3), ("normal_force_error", 1), ("nearest_marker", 3), ("marker_centroid", 3),
          ("wiped_fraction", 1), ("time", 1))
@@ -176,24 +191,28 @@ class WipeEnv(RobosuiteImpedanceEnv):
         force_band: tuple[float, float] = (5.0, 15.0),
         force_limit: float = 40.0,
         success_fraction: float = 1.0,
+        wiped_reward_weight: float = 1.0,
+        reach_reward_weight: float = 0.1,
+        force_tracking_cost_weight: float = 0.01,
+        excess_force_cost_weight: float = 0.05,
+        collision_cost_weight: float = 1.0,
     ) -> None:
-        low, high = (float(h) for h in table_height_range)
-        if not (np.isfinite([low, high]).all() and low <= high and max(abs(low), abs(high)) <= 0.1):
-            raise ValueError(
-                f"table_height_range must satisfy -0.1 <= low <= high <= 0.1 m, got {table_height_range!r}"
-            )
-        band_low, band_high = (float(f) for f in force_band)
-        if not (np.isfinite([band_low, band_high]).all() and 0 <= band_low <= band_high):
-            raise ValueError(f"force_band must satisfy 0 <= low <= high N, got {force_band!r}")
-        if not (np.isfinite(force_limit) and force_limit > band_high):
-            raise ValueError(f"force_limit must exceed the force band's upper end {band_high} N, got {force_limit!r}")
-        if not 0 < success_fraction <= 1:
-            raise ValueError(f"success_fraction must be in (0, 1], got {success_fraction!r}")
-        self.table_height_range = (low, high)
-        self.force_band = (band_low, band_high)
+        self.table_height_range = interval("table_height_range", table_height_range, within=(-0.1, 0.1))
+        band_low, band_high = self.force_band = interval("force_band", force_band, within=(0.0, np.inf))
         self.force_target = 0.5 * (band_low + band_high)
+        if not (np.isfinite(force_limit) and force_limit > band_high):  # relative to the band: not a fixed range
+            raise InvalidTaskArgumentError(
+                f"force_limit must exceed the force band's upper end {band_high} N, got {force_limit!r}"
+            )
         self.force_limit = float(force_limit)
-        self.success_fraction = float(success_fraction)
+        self.success_fraction = in_range("success_fraction", success_fraction, 0.0, 1.0, low_open=True)
+        self.weights = reward_weights(
+            wiped=("wiped_reward_weight", wiped_reward_weight),
+            reach=("reach_reward_weight", reach_reward_weight),
+            force_tracking=("force_tracking_cost_weight", force_tracking_cost_weight),
+            excess_force=("excess_force_cost_weight", excess_force_cost_weight),
+            collision=("collision_cost_weight", collision_cost_weight),
+        )
 
     def _setup_scene(self) -> None:
         """Ids and geometry read once from the compiled scene (it is never rebuilt: hard_reset=False)."""
@@ -282,25 +301,26 @@ class WipeEnv(RobosuiteImpedanceEnv):
         return float(np.sqrt(np.min(np.sum((remaining - self._ee_pose()[0]) ** 2, axis=1))))
 
     def _band_error(self, normal: float) -> float:
-        low, high = self.force_band
-        return max(0.0, low - normal) + max(0.0, normal - high)
+        return band_distance(normal, *self.force_band)
 
     def _reward_terms(self) -> dict[str, float]:
         count = self._sync_wiped()
         new = count - self._rewarded
         self._rewarded = count
         normal, magnitude = self._forces()
+        w = self.weights
         return {
-            "wiped": WEIGHTS["wiped"] * new,
-            "reach": WEIGHTS["reach"] * (1.0 - np.tanh(self._nearest_distance() / REACH_LENGTH)),
-            "force_tracking": -WEIGHTS["force_tracking"] * min(self._band_error(normal), PENALTY_CAP),
-            "excess_force": -WEIGHTS["excess_force"] * min(max(0.0, magnitude - self.force_limit), PENALTY_CAP),
-            "collision": -WEIGHTS["collision"] * float(self._arm_collision()),
+            "wiped": w["wiped"] * new,
+            "reach": w["reach"] * (1.0 - np.tanh(self._nearest_distance() / REACH_LENGTH)),
+            "force_tracking": -w["force_tracking"] * min(self._band_error(normal), PENALTY_CAP),
+            "excess_force": -w["excess_force"] * capped_excess(magnitude, self.force_limit, cap=PENALTY_CAP),
+            "collision": -w["collision"] * float(self._arm_collision()),
         }
 
     def worst_step_reward(self) -> float:
-        """-7: both force terms at their 100 N cap and a collision (the other terms are >= 0)."""
-        return -(WEIGHTS["force_tracking"] + WEIGHTS["excess_force"]) * PENALTY_CAP - WEIGHTS["collision"]
+        """-7 by default: both force terms at their 100 N cap and a collision (the other terms are >= 0)."""
+        w = self.weights
+        return -(w["force_tracking"] + w["excess_force"]) * PENALTY_CAP - w["collision"]
 
     def _is_success(self) -> bool:
         return self._sync_wiped() >= self.success_fraction * self.num_markers - 1e-9

@@ -102,7 +102,7 @@ def test_unknown_and_bad_task_arguments_raise():
         gym.make(ENV_ID, use_lach=True)
     with pytest.raises(TypeError, match="use_latch must be a bool, got 'yes'"):
         DoorEnv(use_latch="yes")
-    with pytest.raises(ValueError, match="force_limit must be finite and >= 0, got -1.0"):
+    with pytest.raises(ValueError, match="^force_limit must be non-negative and finite, got -1.0$"):
         DoorEnv(force_limit=-1.0)
     with pytest.raises(ValueError, match="robot must be one of \\['Panda'\\] for DoorEnv, got 'Sawyer'"):
         DoorEnv(robot="Sawyer")

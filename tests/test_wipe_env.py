@@ -10,11 +10,12 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import impedance_gym  # noqa: F401  (registers the ids)
 from impedance_gym.envs.action_space import GAINS_MODES
 from impedance_gym.envs.feedback import ForceTorqueSensorFeedback
-from impedance_gym.envs.wipe_v0 import EPISODE_STEPS, WipeEnv
+from impedance_gym.envs.wipe_v0 import WipeEnv
 from impedance_gym.policies.scripted import WipeSweep
 
 ENV_ID = "impedance_gym/Wipe-v0"
 TERMS = {"wiped", "reach", "force_tracking", "excess_force", "collision"}
+EPISODE_STEPS = gym.spec(ENV_ID).max_episode_steps  # the one statement of the episode length
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +48,7 @@ def test_gymnasium_and_sb3_checkers_pass(gains):
 
 
 def test_registration_and_wiping_tool(env):
-    assert gym.spec(ENV_ID).max_episode_steps == EPISODE_STEPS == 200
+    assert EPISODE_STEPS == 200 == WipeEnv(gains="fixed").episode_steps  # built directly, it reads the registration
     wipe = env.unwrapped
     assert wipe.sim_env.action_dim == 0  # the tool has no dof: robosuite's action is empty
     assert wipe._gripper_dim == 0
@@ -213,13 +214,20 @@ def test_success_fraction():
 def test_bad_arguments_raise():
     with pytest.raises(TypeError, match="unexpected keyword"):
         gym.make(ENV_ID, table_hieght_range=(0.0, 0.0))
-    with pytest.raises(ValueError, match="force_band must satisfy"):
+    with pytest.raises(
+        ValueError, match=r"^force_band must be a finite \(low, high\) pair with low <= high, got \(15.0, 5.0\)$"
+    ):
         gym.make(ENV_ID, force_band=(15.0, 5.0))
     with pytest.raises(ValueError, match="force_limit must exceed"):
         gym.make(ENV_ID, force_limit=10.0)
-    with pytest.raises(ValueError, match="table_height_range must satisfy"):
+    with pytest.raises(
+        ValueError,
+        match=r"^table_height_range must be a finite \(low, high\) pair with low <= high, got \(0.05, -0.05\)$",
+    ):
         gym.make(ENV_ID, table_height_range=(0.05, -0.05))
-    with pytest.raises(ValueError, match="success_fraction must be in"):
+    with pytest.raises(ValueError, match=r"^table_height_range must lie within \[-0.1, 0.1\], got \(0.0, 0.5\)$"):
+        gym.make(ENV_ID, table_height_range=(0.0, 0.5))
+    with pytest.raises(ValueError, match=r"^success_fraction must be in \(0.0, 1.0\], got 0.0$"):
         gym.make(ENV_ID, success_fraction=0.0)
     with pytest.raises(ValueError, match="mode must be"):
         WipeSweep(None, "spiral")  # checked before the env is read
