@@ -229,8 +229,13 @@ def test_the_door_force_limit_follows_its_argument():
     env.close()
 
 
-TIME_FRACTION = {REACH: -1, "impedance_gym/Wipe-v0": -1, "impedance_gym/PegInHole-v0": -1, UNIT_MASS: 9}
-"""Index of each task's episode-time-fraction observation."""
+def time_fraction(env, obs):
+    """The episode-time-fraction observation of ``env`` (None for Door, which has none), by its named slice."""
+    base = env.unwrapped
+    if base.observation_layout.names[-1] != "task":  # UnitMass: one flat layout
+        return obs[base.observation_layout["time"]][0]
+    task = base.task_observation_layout
+    return obs[base.observation_layout["task"]][task["time"]][0] if "time" in task.names else None
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
@@ -243,8 +248,8 @@ def test_the_episode_length_follows_max_episode_steps(env_id):
     for k in range(1, steps + 1):
         obs, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
         assert not terminated and truncated == (k == steps)
-        if env_id in TIME_FRACTION:
-            assert obs[TIME_FRACTION[env_id]] == pytest.approx(k / steps, abs=1e-6)
+        if env_id != "impedance_gym/Door-v0":
+            assert time_fraction(env, obs) == pytest.approx(k / steps, abs=1e-6)
     if env_id == REACH:  # one lap of the circle takes the episode
         np.testing.assert_allclose(base.path(steps / base.control_freq)[0], base.path(0.0)[0], atol=1e-12)
     env.close()

@@ -16,7 +16,7 @@ from impedance_gym.control import InvalidGainsError, NonFiniteError, ShapeError
 from impedance_gym.control.trajectory import JointSegment
 from impedance_gym.envs import ENVIRONMENTS, register_envs
 from impedance_gym.envs.action_space import GAINS_MODES
-from impedance_gym.envs.unit_mass_v0 import DEFAULT_FIXED_GAINS, VIRTUAL_RANGE, UnitMassEnv
+from impedance_gym.envs.unit_mass_v0 import DEFAULT_FIXED_GAINS, OBSERVATION_LAYOUT, VIRTUAL_RANGE, UnitMassEnv
 
 ENV_ID = "impedance_gym/UnitMass-v0"
 ACTION_SIZE = {"fixed": 1, "variable_k": 2, "variable_kd": 3, "variable_full": 4}
@@ -42,12 +42,14 @@ def same(a, b):
 
 # -- scripted policies (the task's design claims, and the numbers in the report) ----------------------------
 CONTACT = 0.5  # N: a peak force above this during a step means the body touched the wall
+OBS = {name: s.start for name, s in OBSERVATION_LAYOUT.slices().items() if s.stop - s.start == 1}
+"""Index of each scalar observation entry, by name (position, velocity, force, peak_force, goal, ...)."""
 
 
 def _approach(env, obs, creep):
     """Goal increment before contact: full speed to 3 sigma before the surface estimate, then `creep` m/step."""
     u = env.unwrapped
-    goal, estimate = float(obs[4]), float(obs[10])
+    goal, estimate = float(obs[OBS["goal"]]), float(obs[OBS["surface_estimate"]])
     standoff = estimate - 3.0 * u.surface_noise
     if goal < standoff - 1e-4:
         return min(standoff - goal, u.max_increment)
@@ -57,10 +59,10 @@ def _approach(env, obs, creep):
 def fixed_gain_press(env, obs, state, *, creep):
     """Fixed gains: approach, then proportional control of the force through the virtual goal."""
     u = env.unwrapped
-    state["contact"] = state.get("contact", False) or obs[3] > CONTACT
+    state["contact"] = state.get("contact", False) or obs[OBS["peak_force"]] > CONTACT
     if state["contact"]:
         series = 1.0 / (1.0 / u.layout.fixed.K[0] + 1.0 / u.wall_stiffness)
-        dgoal = float(np.clip(0.5 * (np.mean(u.force_band) - obs[2]) / series, -creep, creep))
+        dgoal = float(np.clip(0.5 * (np.mean(u.force_band) - obs[OBS["force"]]) / series, -creep, creep))
     else:
         dgoal = _approach(env, obs, creep)
     return u.layout.encode(np.clip(dgoal / u.max_increment, -1, 1)).astype(np.float32)
@@ -71,7 +73,7 @@ def gain_schedule(env, obs, state, *, K_entry=30.0, zeta=1.0, max_ratio=4.0, nud
     u, layout = env.unwrapped, env.unwrapped.layout
     target = float(np.mean(u.force_band))
     low, high = float(layout.bounds.K[0][0]), float(layout.bounds.K[1][0])
-    force, peak = float(obs[2]), float(obs[3])
+    force, peak = float(obs[OBS["force"]]), float(obs[OBS["peak_force"]])
     dgoal = 0.0
     if not state.get("contact") and peak > CONTACT:
         state["contact"], state["K"] = True, K_entry
@@ -241,7 +243,7 @@ def test_reset_without_seed_continues_the_generator_and_reset_options_pin_the_su
     second, _ = env.reset()
     assert not np.array_equal(first, second)
     obs, info = env.reset(seed=7, options={"surface_position": 0.2, "surface_estimate": 0.19})
-    assert info["surface_position"] == 0.2 and obs[10] == np.float32(0.19)
+    assert info["surface_position"] == 0.2 and obs[OBS["surface_estimate"]] == np.float32(0.19)
     with pytest.raises(ValueError) as excinfo:
         env.reset(options={"wall": 1.0})
     assert str(excinfo.value) == (
@@ -331,13 +333,16 @@ def test_info_carries_the_contract_keys_with_their_shapes():
 def test_observation_reports_state_goal_gains_time_and_estimate():
     env = make(gains="variable_kd")
     obs, info = env.reset(seed=5)
-    assert obs[0] == np.float32(info["q"][0]) and obs[4] == obs[0] and obs[5] == 0.0  # the goal rests at the body
-    assert obs[9] == 0.0 and obs[10] == np.float32(env.unwrapped.state["surface_estimate"])
+    assert obs[OBS["position"]] == np.float32(info["q"][0])
+    assert obs[OBS["goal"]] == obs[OBS["position"]] and obs[OBS["goal_velocity"]] == 0.0  # the goal rests at the body
+    assert obs[OBS["time"]] == 0.0
+    assert obs[OBS["surface_estimate"]] == np.float32(env.unwrapped.state["surface_estimate"])
     obs, *_ = env.step(np.array([1.0, 1.0, -1.0], np.float32))
-    assert obs[4] == pytest.approx(float(info["q"][0]) + 0.02, abs=1e-7)
-    assert obs[5] == pytest.approx(0.02 / 0.05)
-    np.testing.assert_allclose(obs[6:9], [1.0, -1.0, -1.0], atol=1e-6)  # K at high, zeta at low, M held at 0.1
-    assert obs[9] == pytest.approx(0.05 / 3.0)
+    assert obs[OBS["goal"]] == pytest.approx(float(info["q"][0]) + 0.02, abs=1e-7)
+    assert obs[OBS["goal_velocity"]] == pytest.approx(0.02 / 0.05)
+    gains = obs[OBSERVATION_LAYOUT["gains"]]
+    np.testing.assert_allclose(gains, [1.0, -1.0, -1.0], atol=1e-6)  # K at high, zeta at low, M held at 0.1
+    assert obs[OBS["time"]] == pytest.approx(0.05 / 3.0)
 
 
 # -- bad actions ---------------------------------------------------------------------------------------------
@@ -402,7 +407,7 @@ def test_async_vector_env_runs_two_copies():
     try:
         obs, _ = envs.reset(seed=[0, 1])
         assert obs.shape == (2, 11) and obs.dtype == np.float32
-        assert not np.array_equal(obs[0], obs[1])
+        assert not np.array_equal(obs[0], obs[1])  # the two envs' first observations
         for _ in range(70):  # across the time limit: autoreset
             obs, rewards, terminated, truncated, infos = envs.step(envs.action_space.sample())
         assert rewards.shape == (2,) and terminated.dtype == bool and truncated.shape == (2,)
