@@ -207,6 +207,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..control import ImpedanceGains, JointTarget, ModelTerms, NonFiniteError, joint_impedance_torque
+from ..control.exceptions import InvalidTaskArgumentError
 from ..control.trajectory import hermite_weights
 from ..control.validation import as_array
 from . import registered_episode_steps
@@ -219,7 +220,7 @@ from .action_space import (
     check_gains_mode,
 )
 from .observation_layout import ObservationLayout
-from .task_terms import interval, non_negative, positive, reward_weights
+from .task_terms import band_distance, interval, non_negative, positive, reward_weights
 
 VIRTUAL_RANGE = (-0.2, 0.8)
 """Limits of the virtual-trajectory goal q*, m."""
@@ -301,7 +302,9 @@ class UnitMassEnv(gym.Env):
         self.physics_freq = positive("physics_freq", physics_freq)
         ratio = self.physics_freq / self.control_freq
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ValueError(f"physics_freq must be a multiple of control_freq, got {physics_freq} and {control_freq}")
+            raise InvalidTaskArgumentError(
+                f"physics_freq must be a multiple of control_freq, got {physics_freq} and {control_freq}"
+            )
         self.n_substeps = round(ratio)
         self.dt = 1.0 / self.physics_freq
         self.control_period = self.n_substeps * self.dt
@@ -315,7 +318,7 @@ class UnitMassEnv(gym.Env):
         self.force_band = interval("force_band", force_band)
         self.force_limit = positive("force_limit", force_limit)
         if self.force_band[1] > self.force_limit:
-            raise ValueError(f"force_band must lie below force_limit, got {force_band} and {force_limit}")
+            raise InvalidTaskArgumentError(f"force_band must lie below force_limit, got {force_band} and {force_limit}")
         self.hold_time = positive("hold_time", hold_time)
         self.force_noise = non_negative("force_noise", force_noise)
         self.reset_noise_scale = non_negative("reset_noise_scale", reset_noise_scale)
@@ -512,7 +515,7 @@ class UnitMassEnv(gym.Env):
             # Force bookkeeping at the state the law saw.
             force_max = max(force_max, force)
             if force < low or force > high:
-                distance = (low - force if force < low else force - high) / half_width
+                distance = band_distance(force, low, high) / half_width
                 kernel_sum += math.exp(-0.5 * distance * distance)  # no ** here: it raises on overflow
                 hold = 0.0
             else:
