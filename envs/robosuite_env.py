@@ -34,6 +34,7 @@ from gymnasium.utils import EzPickle
 from ..control import so3_exp, so3_log
 from ..control.exceptions import InvalidGainsError, NonFiniteError, ShapeError
 from ..control.stability import DEFAULT_INERTIA_FLOOR
+from . import registered_episode_steps
 from .action_space import (
     DEFAULT_GAIN_RATE_LIMIT,
     ActionLayout,
@@ -45,6 +46,7 @@ from .action_space import (
 from .blas import single_threaded_blas
 from .feedback import ForceTorqueSensorFeedback, IdealFeedback, SensorRealism
 from .impedance_arm import ArmControlConfig, ImpedanceArm
+from .observation_layout import ObservationLayout
 from .robosuite_adapter import (
     arm_binding,
     bind_arm,
@@ -71,6 +73,24 @@ loads any joint of the supported arms with at most about 20 N·m; docs/physics.m
 
 WRENCH_SCALE = np.array([20.0, 20.0, 20.0, 2.0, 2.0, 2.0])
 """Observation scaling of wrenches: N and N·m that map to 1."""
+
+
+def arm_observation_layout(space: str, n: int, task_dim: int) -> ObservationLayout:
+    """The named slices of an arm env's observation (what :meth:`RobosuiteImpedanceEnv._observation` concatenates).
+
+    ``position`` (3, m), ``orientation`` (6: the rotation matrix's first two columns), ``linear_velocity``
+    (3, m/s), ``angular_velocity`` (3, rad/s), ``wrench`` (6: the F/T wrench / :data:`WRENCH_SCALE`),
+    ``target_offset`` (virtual target minus measured pose: 6 Cartesian (m, rad), n joint (rad)),
+    ``joint_position`` and ``joint_velocity`` (n each in joint space, 0 in Cartesian), ``gains`` (3 d:
+    K*, zeta, M* in unit coordinates of their bounds, d = 6 or n), then ``task`` (``task_dim``).
+    """
+    d = 6 if space == "cartesian" else n
+    joint = 0 if space == "cartesian" else n
+    return ObservationLayout(
+        (("position", 3), ("orientation", 6), ("linear_velocity", 3), ("angular_velocity", 3), ("wrench", 6),
+         ("target_offset", d), ("joint_position", joint), ("joint_velocity", joint), ("gains", 3 * d),
+         ("task", task_dim))
+    )  # fmt: skip
 
 
 def spring_wrench_bound(value: object, space: str, n: int) -> np.ndarray | None:
@@ -167,8 +187,8 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
     #: the task's ``max_spring_wrench`` defaults: Cartesian (N, N·m) per axis, joint N·m per joint.
     default_max_spring_wrench: ClassVar[tuple[float, float]] = DEFAULT_MAX_SPRING_WRENCH
     default_max_spring_torque: ClassVar[float] = DEFAULT_MAX_SPRING_TORQUE
-    #: the episode length when the registration's time limit is unknown (``episode_steps``).
-    default_episode_steps: ClassVar[int] = 100
+    #: the episode length of a class no registration row names, when ``gym.make`` applied no time limit.
+    unregistered_episode_steps: ClassVar[int] = 100
     #: the task's contact-force limit, N (None: it has none); tasks with a limit set it per instance.
     force_limit: float | None = None
     #: gripper action held every step (robosuite's -1 open .. 1 closed), None if the gripper has no dof.
@@ -283,8 +303,16 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         self._start_episode()
         obs = self._observation()
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=obs.shape, dtype=np.float32)
+        base = arm_observation_layout(space, n, 0).size
+        #: the observation's named slices (:func:`arm_observation_layout`; the task's part is ``"task"``).
+        self.observation_layout = arm_observation_layout(space, n, obs.shape[0] - base)
 
     # -- task hooks ------------------------------------------------------------------------------
+    @property
+    def task_observation_layout(self) -> ObservationLayout:
+        """Named entries of the task's part of the observation (``obs[observation_layout["task"]]``)."""
+        return ObservationLayout((("task", self.observation_layout.size - self.observation_layout["task"].start),))
+
     def _configure_task(self, **task_kwargs: Any) -> None:
         """Take the task's own keyword arguments (unknown ones must raise TypeError)."""
         if task_kwargs:
@@ -340,8 +368,14 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
     def episode_steps(self) -> int:
         """T, the episode length in policy steps: the time limit ``gym.make`` applied (``max_episode_steps``,
         registered or overridden; set by :class:`~impedance_gym.envs.episode_length.EpisodeLength`), else
-        ``default_episode_steps``. The time-fraction observation and the divergence penalty use it."""
+        :attr:`default_episode_steps`. The time-fraction observation and the divergence penalty use it."""
         return self._episode_steps or self.default_episode_steps
+
+    @property
+    def default_episode_steps(self) -> int:
+        """The registration's ``max_episode_steps`` for this class (:data:`impedance_gym.envs.ENVIRONMENTS`), or
+        ``unregistered_episode_steps`` for a class no row names."""
+        return registered_episode_steps(type(self)) or self.unregistered_episode_steps
 
     def set_episode_steps(self, steps: int | None) -> None:
         """Set :attr:`episode_steps` (None: back to ``default_episode_steps``); takes effect at the next reset

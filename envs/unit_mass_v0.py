@@ -206,8 +206,10 @@ import gymnasium as gym
 import numpy as np
 
 from ..control import ImpedanceGains, JointTarget, ModelTerms, NonFiniteError, joint_impedance_torque
+from ..control.exceptions import InvalidTaskArgumentError
 from ..control.trajectory import hermite_weights
 from ..control.validation import as_array
+from . import registered_episode_steps
 from .action_space import (
     GAIN_KEYS,
     ActionLayout,
@@ -216,6 +218,8 @@ from .action_space import (
     GainRateLimit,
     check_gains_mode,
 )
+from .observation_layout import ObservationLayout
+from .task_terms import band_distance, interval, non_negative, positive, reward_weights
 
 VIRTUAL_RANGE = (-0.2, 0.8)
 """Limits of the virtual-trajectory goal q*, m."""
@@ -227,6 +231,12 @@ DIVERGED_VELOCITY = 1e4
 
 DEFAULT_FIXED_GAINS = FixedGains(dim=1, K=300.0, damping_ratio=1.0, M=0.1)
 DEFAULT_GAIN_BOUNDS = GainBounds(dim=1, K=(10.0, 3000.0), damping_ratio=(0.3, 2.0), M=(0.1, 10.0))
+
+OBSERVATION_LAYOUT = ObservationLayout(
+    (("position", 1), ("velocity", 1), ("force", 1), ("peak_force", 1), ("goal", 1), ("goal_velocity", 1),
+     ("gains", 3), ("time", 1), ("surface_estimate", 1))
+)  # fmt: skip
+"""The observation's named entries (the table in the module docstring); ``env.observation_layout``."""
 
 _RESET_OPTIONS = frozenset({"surface_position", "surface_estimate"})
 
@@ -280,31 +290,6 @@ def force_kernel(distance: float | np.ndarray) -> float | np.ndarray:
     return np.exp(-0.5 * distance * distance)
 
 
-def _positive(name: str, value: float) -> float:
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return value
-
-
-def _non_negative(name: str, value: float) -> float:
-    value = float(value)
-    if not (np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
-    return value
-
-
-def _interval(name: str, value: tuple[float, float], *, positive: bool = False) -> tuple[float, float]:
-    if len(value) != 2:
-        raise ValueError(f"{name} must be a (low, high) pair, got {value!r}")
-    low, high = float(value[0]), float(value[1])
-    if not (np.isfinite(low) and np.isfinite(high) and low <= high):
-        raise ValueError(f"{name} must be a finite (low, high) pair with low <= high, got {value!r}")
-    if positive and low <= 0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    return low, high
-
-
 class UnitMassEnv(gym.Env):
     """The seed's dynamics-free body pressing on an uncertain stiff surface (see the module docstring)."""
 
@@ -343,42 +328,45 @@ class UnitMassEnv(gym.Env):
             mode=check_gains_mode(gains),
             rate_limit=GainRateLimit.from_mapping(gain_rate_limit, 1),
         )
-        self.control_freq = _positive("control_freq", control_freq)
-        self.physics_freq = _positive("physics_freq", physics_freq)
+        self.control_freq = positive("control_freq", control_freq)
+        self.physics_freq = positive("physics_freq", physics_freq)
         ratio = self.physics_freq / self.control_freq
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ValueError(f"physics_freq must be a multiple of control_freq, got {physics_freq} and {control_freq}")
+            raise InvalidTaskArgumentError(
+                f"physics_freq must be a multiple of control_freq, got {physics_freq} and {control_freq}"
+            )
         self.n_substeps = round(ratio)
         self.dt = 1.0 / self.physics_freq
         self.control_period = self.n_substeps * self.dt
-        self.horizon = None if horizon is None else _positive("horizon", horizon)
+        self.horizon = None if horizon is None else positive("horizon", horizon)
         self._episode_steps: int | None = None
-        self.max_increment = _positive("max_increment", max_increment)
-        self.surface_range = _interval("surface_range", surface_range, positive=True)
-        self.surface_noise = _non_negative("surface_noise", surface_noise)
-        self.wall_stiffness = _positive("wall_stiffness", wall_stiffness)
-        self.wall_damping = _non_negative("wall_damping", wall_damping)
-        self.force_band = _interval("force_band", force_band)
-        self.force_limit = _positive("force_limit", force_limit)
+        self.max_increment = positive("max_increment", max_increment)
+        self.surface_range = interval("surface_range", surface_range, positive=True)
+        self.surface_noise = non_negative("surface_noise", surface_noise)
+        self.wall_stiffness = positive("wall_stiffness", wall_stiffness)
+        self.wall_damping = non_negative("wall_damping", wall_damping)
+        self.force_band = interval("force_band", force_band)
+        self.force_limit = positive("force_limit", force_limit)
         if self.force_band[1] > self.force_limit:
-            raise ValueError(f"force_band must lie below force_limit, got {force_band} and {force_limit}")
-        self.hold_time = _positive("hold_time", hold_time)
-        self.force_noise = _non_negative("force_noise", force_noise)
-        self.reset_noise_scale = _non_negative("reset_noise_scale", reset_noise_scale)
+            raise InvalidTaskArgumentError(f"force_band must lie below force_limit, got {force_band} and {force_limit}")
+        self.hold_time = positive("hold_time", hold_time)
+        self.force_noise = non_negative("force_noise", force_noise)
+        self.reset_noise_scale = non_negative("reset_noise_scale", reset_noise_scale)
         self.terminate_on_force_limit = bool(terminate_on_force_limit)
-        self.reward_weights = {
-            "force": _non_negative("force_reward_weight", force_reward_weight),
-            "progress": _non_negative("progress_reward_weight", progress_reward_weight),
-            "over_limit": _non_negative("over_limit_penalty", over_limit_penalty),
-            "action_rate": _non_negative("action_rate_cost_weight", action_rate_cost_weight),
-        }
+        self.reward_weights = reward_weights(
+            force=("force_reward_weight", force_reward_weight),
+            progress=("progress_reward_weight", progress_reward_weight),
+            over_limit=("over_limit_penalty", over_limit_penalty),
+            action_rate=("action_rate_cost_weight", action_rate_cost_weight),
+        )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": self.control_freq}
 
         self.action_space = self.layout.space(np.float32)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(11,), dtype=np.float32)
+        self.observation_layout = OBSERVATION_LAYOUT
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(OBSERVATION_LAYOUT.size,), dtype=np.float32)
 
         # The unit-mass model portion: alpha = M^ = 1, no bias, no friction (beta = tau_ext^ is added by the law).
         self.model_terms = ModelTerms(np.eye(1), np.zeros(1), np.zeros(1))
@@ -466,15 +454,13 @@ class UnitMassEnv(gym.Env):
         }
 
     # -- episode length -------------------------------------------------------------------------
-    default_episode_steps: ClassVar[int] = 60
-
     @property
     def episode_steps(self) -> int:
-        """T, the time limit in policy steps (``gym.make``'s ``max_episode_steps``; 60 if unknown)."""
-        return self._episode_steps or self.default_episode_steps
+        """T, the time limit in policy steps (``gym.make``'s ``max_episode_steps``; else the registration's, 60)."""
+        return self._episode_steps or registered_episode_steps(UnitMassEnv)
 
     def set_episode_steps(self, steps: int | None) -> None:
-        """Set :attr:`episode_steps` (None: the default 60); called by ``EpisodeLength`` at ``gym.make``."""
+        """Set :attr:`episode_steps` (None: the registration's 60); called by ``EpisodeLength`` at ``gym.make``."""
         if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1):
             raise ValueError(f"episode steps must be a positive integer or None, got {steps!r}")
         self._episode_steps = None if steps is None else int(steps)
@@ -503,7 +489,7 @@ class UnitMassEnv(gym.Env):
         surface = float(rng.uniform(*self.surface_range))
         error = self.surface_noise * float(rng.normal())
         if "surface_position" in options:
-            surface = _positive("surface_position", options["surface_position"])
+            surface = positive("surface_position", options["surface_position"])
         estimate = surface + error
         if "surface_estimate" in options:
             estimate = float(as_array("surface_estimate", options["surface_estimate"], ()))
@@ -559,7 +545,7 @@ class UnitMassEnv(gym.Env):
             # Force bookkeeping at the state the law saw.
             force_max = max(force_max, force)
             if force < low or force > high:
-                distance = (low - force if force < low else force - high) / half_width
+                distance = band_distance(force, low, high) / half_width
                 kernel_sum += force_kernel(distance)
                 hold = 0.0
             else:

@@ -21,7 +21,7 @@ exceed 40 N. That is where the impedance matters:
 - while sliding, the tool tilts by a degree or two, which lifts its trailing
   edge.
 So markers are wiped mostly where the tool dwells. With the fixed gains,
-:class:`ScriptedWiper` wipes 22 to 58 % of the trail by sweeping a raster,
+:class:`~impedance_gym.policies.scripted.WipeSweep` wipes 22 to 58 % of the trail by sweeping a raster,
 and all of it by stopping on the nearest marker.
 
 **Contact needs a heavy M*.** The law feeds the measured wrench back with the
@@ -63,7 +63,8 @@ task's 12 entries:
 The normal force is ``-wrench[2]``: pressing down gives a positive value.
 
 ## Rewards
-The reward is the sum of these weighted terms (each one is in
+The reward is the sum of these weighted terms (the factors are the default
+weights, see Arguments; each term is in
 ``info["reward/<name>"]``). ``F_n`` is the true normal force, the
 simulator's contact force on the tool, positive when pressing. ``|F|`` is the
 norm of that contact force.
@@ -84,7 +85,7 @@ earns -7 for itself and for every step it cuts off (``info["reward/diverged"]``)
 
 ## Episode end
 Truncated after 200 steps (10 s) by the registration's time limit. robosuite's
-Wipe horizon was 500 steps at 20 Hz. :class:`ScriptedWiper` (greedy) wipes
+Wipe horizon was 500 steps at 20 Hz. :class:`~impedance_gym.policies.scripted.WipeSweep` (greedy) wipes
 the whole trail by step 100 to 125, about half of which it spends levelling
 the tool and landing. 200 steps leave a learner room to find the table,
 settle the force and cover the trail, and an episode costs 2.5 times less
@@ -114,7 +115,22 @@ plus:
 - ``table_height_range``: m, default (-0.02, 0.02);
 - ``force_band``: N, default (5, 15);
 - ``force_limit``: N, default 40;
-- ``success_fraction``: default 1.0.
+- ``success_fraction``: default 1.0, in (0, 1].
+
+Reward weights (Gymnasium MuJoCo v5 style; each finite and >= 0, else
+:class:`~impedance_gym.control.exceptions.InvalidRewardWeightError`; the sign of a
+term is the task's, its weight only scales it, and :meth:`worst_step_reward`,
+hence the divergence penalty, follows the weights):
+
+==============================  =======  ============================================================
+argument                        default  scales the term
+==============================  =======  ============================================================
+``wiped_reward_weight``         1.0      ``wiped`` (per marker)
+``reach_reward_weight``         0.1      ``reach``
+``force_tracking_cost_weight``  0.01     ``force_tracking`` (per N outside the band)
+``excess_force_cost_weight``    0.05     ``excess_force`` (per N over the limit)
+``collision_cost_weight``       1.0      ``collision``
+==============================  =======  ============================================================
 
 ``gain_bounds["M"]`` are multiples of the arm's own inertia per axis (default
 0.75 to 4: above the 0.6 floor, so the inertia action acts in contact);
@@ -143,11 +159,11 @@ import mujoco
 import numpy as np
 from robosuite.environments.manipulation.wipe import DEFAULT_WIPE_CONFIG
 
-from ..control import so3_log
+from ..control.exceptions import InvalidTaskArgumentError
+from .observation_layout import ObservationLayout
 from .robosuite_env import RobosuiteImpedanceEnv
+from .task_terms import band_distance, capped_excess, in_range, interval, reward_weights
 
-EPISODE_STEPS = 200
-WEIGHTS = {"wiped": 1.0, "reach": 0.1, "force_tracking": 0.01, "excess_force": 0.05, "collision": 1.0}
 REACH_LENGTH = 0.05  # m, the tanh scale of the reach term
 PENALTY_CAP = 100.0  # N, the largest force excess either force term counts
 CONTACT_THRESHOLD = 1.0  # N, robosuite's Wipe contact_threshold
@@ -163,7 +179,10 @@ class WipeEnv(RobosuiteImpedanceEnv):
         "task_config": {**DEFAULT_WIPE_CONFIG, "early_terminations": False},
     }
     gripper_action = None  # the wiping tool has no actuated dof
-    default_episode_steps = EPISODE_STEPS
+    task_observation_layout = ObservationLayout(
+        (("table_offset", 3), ("normal_force_error", 1), ("nearest_marker", 3), ("marker_centroid", 3),
+         ("wiped_fraction", 1), ("time", 1))
+    )  # fmt: skip
 
     # -- task hooks ------------------------------------------------------------------------------
     def _configure_task(
@@ -172,24 +191,28 @@ class WipeEnv(RobosuiteImpedanceEnv):
         force_band: tuple[float, float] = (5.0, 15.0),
         force_limit: float = 40.0,
         success_fraction: float = 1.0,
+        wiped_reward_weight: float = 1.0,
+        reach_reward_weight: float = 0.1,
+        force_tracking_cost_weight: float = 0.01,
+        excess_force_cost_weight: float = 0.05,
+        collision_cost_weight: float = 1.0,
     ) -> None:
-        low, high = (float(h) for h in table_height_range)
-        if not (np.isfinite([low, high]).all() and low <= high and max(abs(low), abs(high)) <= 0.1):
-            raise ValueError(
-                f"table_height_range must satisfy -0.1 <= low <= high <= 0.1 m, got {table_height_range!r}"
-            )
-        band_low, band_high = (float(f) for f in force_band)
-        if not (np.isfinite([band_low, band_high]).all() and 0 <= band_low <= band_high):
-            raise ValueError(f"force_band must satisfy 0 <= low <= high N, got {force_band!r}")
-        if not (np.isfinite(force_limit) and force_limit > band_high):
-            raise ValueError(f"force_limit must exceed the force band's upper end {band_high} N, got {force_limit!r}")
-        if not 0 < success_fraction <= 1:
-            raise ValueError(f"success_fraction must be in (0, 1], got {success_fraction!r}")
-        self.table_height_range = (low, high)
-        self.force_band = (band_low, band_high)
+        self.table_height_range = interval("table_height_range", table_height_range, within=(-0.1, 0.1))
+        band_low, band_high = self.force_band = interval("force_band", force_band, within=(0.0, np.inf))
         self.force_target = 0.5 * (band_low + band_high)
+        if not (np.isfinite(force_limit) and force_limit > band_high):  # relative to the band: not a fixed range
+            raise InvalidTaskArgumentError(
+                f"force_limit must exceed the force band's upper end {band_high} N, got {force_limit!r}"
+            )
         self.force_limit = float(force_limit)
-        self.success_fraction = float(success_fraction)
+        self.success_fraction = in_range("success_fraction", success_fraction, 0.0, 1.0, low_open=True)
+        self.weights = reward_weights(
+            wiped=("wiped_reward_weight", wiped_reward_weight),
+            reach=("reach_reward_weight", reach_reward_weight),
+            force_tracking=("force_tracking_cost_weight", force_tracking_cost_weight),
+            excess_force=("excess_force_cost_weight", excess_force_cost_weight),
+            collision=("collision_cost_weight", collision_cost_weight),
+        )
 
     def _setup_scene(self) -> None:
         """Ids and geometry read once from the compiled scene (it is never rebuilt: hard_reset=False)."""
@@ -278,25 +301,26 @@ class WipeEnv(RobosuiteImpedanceEnv):
         return float(np.sqrt(np.min(np.sum((remaining - self._ee_pose()[0]) ** 2, axis=1))))
 
     def _band_error(self, normal: float) -> float:
-        low, high = self.force_band
-        return max(0.0, low - normal) + max(0.0, normal - high)
+        return band_distance(normal, *self.force_band)
 
     def _reward_terms(self) -> dict[str, float]:
         count = self._sync_wiped()
         new = count - self._rewarded
         self._rewarded = count
         normal, magnitude = self._forces()
+        w = self.weights
         return {
-            "wiped": WEIGHTS["wiped"] * new,
-            "reach": WEIGHTS["reach"] * (1.0 - np.tanh(self._nearest_distance() / REACH_LENGTH)),
-            "force_tracking": -WEIGHTS["force_tracking"] * min(self._band_error(normal), PENALTY_CAP),
-            "excess_force": -WEIGHTS["excess_force"] * min(max(0.0, magnitude - self.force_limit), PENALTY_CAP),
-            "collision": -WEIGHTS["collision"] * float(self._arm_collision()),
+            "wiped": w["wiped"] * new,
+            "reach": w["reach"] * (1.0 - np.tanh(self._nearest_distance() / REACH_LENGTH)),
+            "force_tracking": -w["force_tracking"] * min(self._band_error(normal), PENALTY_CAP),
+            "excess_force": -w["excess_force"] * capped_excess(magnitude, self.force_limit, cap=PENALTY_CAP),
+            "collision": -w["collision"] * float(self._arm_collision()),
         }
 
     def worst_step_reward(self) -> float:
-        """-7: both force terms at their 100 N cap and a collision (the other terms are >= 0)."""
-        return -(WEIGHTS["force_tracking"] + WEIGHTS["excess_force"]) * PENALTY_CAP - WEIGHTS["collision"]
+        """-7 by default: both force terms at their 100 N cap and a collision (the other terms are >= 0)."""
+        w = self.weights
+        return -(w["force_tracking"] + w["excess_force"]) * PENALTY_CAP - w["collision"]
 
     def _is_success(self) -> bool:
         return self._sync_wiped() >= self.success_fraction * self.num_markers - 1e-9
@@ -314,94 +338,3 @@ class WipeEnv(RobosuiteImpedanceEnv):
             "table_height": self.table_height,
             "arm_collision": self._arm_collision(),
         }
-
-
-class ScriptedWiper:
-    """A fixed-gains wiping heuristic that uses the env's internals, as a baseline and a solvability check.
-
-    It turns the tool flat and hovers 4 cm above its first goal until the tool
-    is level within 1.5°. Then it lands at 3 mm per step and presses down: it
-    puts the virtual target ``force / K*z`` below the table top, so the spring
-    gives about ``force``. Then it sweeps, either toward the nearest unwiped
-    marker (``"greedy"``) or over a boustrophedon raster of the dirt area
-    (``"raster"``). In the plane it moves at most ``speed`` per step and changes
-    that step by at most 4 mm per step. Use it with ``gains="fixed"`` and the
-    Cartesian space. A new episode (``env.elapsed_steps == 0``) resets it.
-
-    Args:
-        mode: ``"greedy"`` or ``"raster"``.
-        force: the pressing force aimed for, N.
-        speed: the largest virtual-target move per step, m.
-    """
-
-    def __init__(self, mode: str = "greedy", force: float = 10.0, speed: float = 0.012) -> None:
-        if mode not in ("greedy", "raster"):
-            raise ValueError(f"mode must be 'greedy' or 'raster', got {mode!r}")
-        self.mode, self.force, self.speed = mode, float(force), float(speed)
-        self.slow_height, self.landing_speed, self.max_landing_tilt = 0.04, 0.003, 1.5  # m, m per step, degrees
-        self.max_step_change = 0.004  # m per step, per step
-        self._waypoints: list[np.ndarray] = []
-        self._landed = False
-        self._last_step = np.zeros(2)
-
-    def reset(self, env: Any) -> None:
-        """Plan the raster for ``env``'s table (call after each ``env.reset``)."""
-        env = env.unwrapped
-        self._landed = False
-        self._last_step = np.zeros(2)
-        centre = env.table_top
-        # robosuite draws the trail within coverage_factor of the table's half size, less half a line width.
-        config = env.sim_env.task_config
-        half_x = 0.5 * config["table_full_size"][0] * config["coverage_factor"] - config["line_width"] / 2
-        half_y = 0.5 * config["table_full_size"][1] * config["coverage_factor"] - config["line_width"] / 2
-        # The tool's long side (12 cm) lies along its x axis; lanes run across it, 9 cm apart.
-        long_axis = env.flat_rotation[:, 0]
-        across = np.cross([0.0, 0.0, 1.0], long_axis)
-        half_long = abs(long_axis[:2]) @ (half_x, half_y)
-        half_across = abs(across[:2]) @ (half_x, half_y) - 0.02
-        lanes = np.arange(-half_long + 0.04, half_long - 0.04 + 1e-9, 0.09)
-        if len(lanes) == 0 or lanes[-1] < half_long - 0.06:
-            lanes = np.append(lanes, half_long - 0.04)
-        self._waypoints = []
-        for i, offset in enumerate(lanes):
-            ends = (-half_across, half_across) if i % 2 == 0 else (half_across, -half_across)
-            for end in ends:
-                self._waypoints.append(centre[:2] + offset * long_axis[:2] + end * across[:2])
-
-    def __call__(self, env: Any) -> np.ndarray:
-        env = env.unwrapped
-        if env.elapsed_steps == 0 or not self._waypoints:
-            self.reset(env)
-        target = env.arm.target
-        position, rotation = env._ee_pose()
-        action = np.zeros(env.action_space.shape)
-        scale_p, scale_r = env.trajectory_scale
-        action[3:6] = np.clip(so3_log(env.flat_rotation @ target.rotation.T) / scale_r, -1, 1)
-        stiffness_z = float(env.gains_in_force()["K"][2])
-        goal = np.empty(3)
-        goal[2] = env.table_top[2] - self.force / stiffness_z
-        if self.mode == "greedy":
-            remaining = env._remaining()
-            if len(remaining):
-                goal[:2] = remaining[np.argmin(np.sum((remaining[:, :2] - position[:2]) ** 2, axis=1)), :2]
-            else:
-                goal[:2] = target.position[:2]
-        else:
-            goal[:2] = self._waypoints[0]
-            if self._landed and len(self._waypoints) > 1 and np.linalg.norm(target.position[:2] - goal[:2]) < 0.005:
-                self._waypoints.pop(0)
-                goal[:2] = self._waypoints[0]
-        self._landed = self._landed or position[2] - env.table_top[2] < 0.003
-        tilted = -rotation[2, 2] < np.cos(np.radians(self.max_landing_tilt))  # a tilted tool lands on an edge
-        if not self._landed and (tilted or np.linalg.norm(goal[:2] - target.position[:2]) > 0.01):
-            goal[2] = max(goal[2], env.table_top[2] + self.slow_height)  # hover to the first goal, flat, then land
-        step = goal - target.position
-        step[:2] = np.clip(step[:2], -self.speed, self.speed)
-        # Land softly (an impact spikes the force): below slow_height, descend at most landing_speed per step.
-        height = target.position[2] - env.table_top[2]
-        step[2] = max(step[2], min(self.slow_height - height, 0.0) - self.landing_speed)
-        # Turn smoothly in the plane: a sudden turn of the virtual target saturates the joint torques.
-        change = np.clip(step[:2] - self._last_step, -self.max_step_change, self.max_step_change)
-        step[:2] = self._last_step = self._last_step + change
-        action[:3] = np.clip(step / scale_p, -1, 1)
-        return action
