@@ -59,6 +59,8 @@ def register_envs() -> None:
                 id=row.id,
                 entry_point=row.entry_point,
                 max_episode_steps=row.max_episode_steps,
-                additional_wrappers=(wrapper,),
+                # Gymnasium forbids registered wrappers on an id with a vector entry point (UnitMass-v0), which
+                # takes its episode length as the argument ``episode_steps`` instead.
+                additional_wrappers=() if row.vector_entry_point else (wrapper,),
                 vector_entry_point=row.vector_entry_point,
             )

@@ -117,9 +117,11 @@ N(0, surface_noise). ``reset(options=...)`` accepts ``surface_position`` and
 ## Episode End
 
 * Truncation: the time limit, ``max_episode_steps=60`` at registration (3 s
-  at 20 Hz), reported as ``truncated``, never ``terminated``. The env reads
-  the limit ``gym.make`` applied (registered or given as ``max_episode_steps``)
-  for its time observation and the divergence penalty.
+  at 20 Hz), reported as ``truncated``, never ``terminated``. The time
+  observation and the divergence penalty read ``episode_steps`` (default: the
+  registration's 60). Unlike the arm envs, this id cannot learn a
+  ``gym.make(..., max_episode_steps=N)`` by itself: Gymnasium forbids registered
+  wrappers on an id with a vector entry point. Pass ``episode_steps=N`` with it.
 * Termination: the contact force exceeds ``force_limit``
   (``terminate_on_force_limit``, default True: a safety stop, as on a real
   robot), or the simulation diverges: the state goes non-finite or beyond
@@ -163,6 +165,7 @@ part of the contact wrench.
 | control_freq             | 20.0                                      | policy rate, Hz                       |
 | physics_freq             | 500.0                                     | law rate, Hz; a multiple of the above |
 | horizon                  | None: the time limit (3 s as registered)  | time-observation scale, s             |
+| episode_steps            | None: the registration's 60               | T, policy steps (pass with max_episode_steps) |
 | max_increment            | 0.02                                      | goal increment at action 1, m/step    |
 | surface_range            | (0.08, 0.12)                              | surface position, m                   |
 | surface_noise            | 0.01                                      | std of the estimate's error, m        |
@@ -304,6 +307,7 @@ class UnitMassEnv(gym.Env):
         control_freq: float = 20.0,
         physics_freq: float = 500.0,
         horizon: float | None = None,
+        episode_steps: int | None = None,
         max_increment: float = 0.02,
         surface_range: tuple[float, float] = (0.08, 0.12),
         surface_noise: float = 0.01,
@@ -340,6 +344,7 @@ class UnitMassEnv(gym.Env):
         self.control_period = self.n_substeps * self.dt
         self.horizon = None if horizon is None else positive("horizon", horizon)
         self._episode_steps: int | None = None
+        self.set_episode_steps(episode_steps)
         self.max_increment = positive("max_increment", max_increment)
         self.surface_range = interval("surface_range", surface_range, positive=True)
         self.surface_noise = non_negative("surface_noise", surface_noise)
@@ -456,11 +461,11 @@ class UnitMassEnv(gym.Env):
     # -- episode length -------------------------------------------------------------------------
     @property
     def episode_steps(self) -> int:
-        """T, the time limit in policy steps (``gym.make``'s ``max_episode_steps``; else the registration's, 60)."""
+        """T, the time limit in policy steps: ``episode_steps`` if given, else the registration's 60."""
         return self._episode_steps or registered_episode_steps(UnitMassEnv)
 
     def set_episode_steps(self, steps: int | None) -> None:
-        """Set :attr:`episode_steps` (None: the registration's 60); called by ``EpisodeLength`` at ``gym.make``."""
+        """Set :attr:`episode_steps` (None: the registration's 60)."""
         if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1):
             raise ValueError(f"episode steps must be a positive integer or None, got {steps!r}")
         self._episode_steps = None if steps is None else int(steps)

@@ -96,7 +96,8 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
             raise ValueError("autoreset_mode must be next_step or same_step, got disabled")
         if kwargs.get("render_mode") is not None:
             raise ValueError(f"the vector env does not render, got render_mode={kwargs['render_mode']!r}")
-        self.template = UnitMassEnv(**kwargs)  # validates the arguments; its layout and settings are shared
+        # validates the arguments; its layout and settings (the episode length included) are shared
+        self.template = UnitMassEnv(episode_steps=max_episode_steps, **kwargs)
         self.num_envs = int(num_envs)
         self.max_episode_steps = max_episode_steps
         self.metadata = {**self.metadata, "autoreset_mode": mode}
@@ -196,7 +197,7 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
     def _observations(self) -> np.ndarray:
         s, env = self._state, self.template
         columns = [s["q"], s["qd"], s["reading"], s["force_max"], s["goal"], s["goal_velocity"]]
-        obs = np.column_stack([*columns, s["gain_obs"], s["time"] / env.horizon, s["estimate"]]).astype(np.float32)
+        obs = np.column_stack([*columns, s["gain_obs"], s["time"] / env.time_horizon, s["estimate"]]).astype(np.float32)
         bad = ~np.isfinite(obs).all(axis=1)
         if bad.any():  # a corrupted state: a replay buffer must not get NaN (as the single env)
             obs[bad] = 0.0

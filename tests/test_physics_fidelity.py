@@ -241,7 +241,9 @@ def time_fraction(env, obs):
 @pytest.mark.parametrize("env_id", ALL_IDS)
 def test_the_episode_length_follows_max_episode_steps(env_id):
     steps = 12
-    env = gym.make(env_id, max_episode_steps=steps)
+    # UnitMass-v0 has a vector entry point, so no registered wrapper can tell it the limit: it takes episode_steps
+    extra = {"episode_steps": steps} if env_id == "impedance_gym/UnitMass-v0" else {}
+    env = gym.make(env_id, max_episode_steps=steps, **extra)
     base = env.unwrapped
     assert base.episode_steps == steps
     obs, _ = env.reset(seed=0)
@@ -307,12 +309,14 @@ def test_diverging_never_pays_better_than_going_on(env_id):
     continued stably (random actions) always earns at least as much; and no stable step earns less than the
     bound (on main a diverged step paid 0, better than any Reach step)."""
     steps, prefix = 20, 3
-    env = gym.make(env_id, max_episode_steps=steps)
+    extra = {"episode_steps": steps} if env_id == "impedance_gym/UnitMass-v0" else {}
+    env = gym.make(env_id, max_episode_steps=steps, **extra)
     base = env.unwrapped
     worst = base.worst_step_reward()
     env.reset(seed=0)
     if env_id == UNIT_MASS:  # 1e9 N is "huge" for the arms; the body diverges under K* = 1e9 N/m instead
-        env = gym.make(env_id, max_episode_steps=steps, gains="variable_k", gain_bounds={"K": (10.0, 1e9)})
+        env = gym.make(env_id, max_episode_steps=steps, episode_steps=steps, gains="variable_k",
+                       gain_bounds={"K": (10.0, 1e9)})  # fmt: skip
         base = env.unwrapped
         env.reset(seed=0, options={"surface_position": 5.0})
         rng = np.random.default_rng(0)
