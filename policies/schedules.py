@@ -44,13 +44,8 @@ import numpy as np
 
 from ..control.exceptions import ImpedanceGymError
 from ..envs.action_space import ActionLayout
+from ..envs.robosuite_env import WRENCH_SCALE
 from .scripted import scripted_policy
-
-CARTESIAN_WRENCH = slice(15, 18)
-"""Force entries of the arm envs' observation (after position 3, orientation 6, linear and angular velocity 3 + 3),
-in units of :data:`~impedance_gym.envs.robosuite_env.WRENCH_SCALE` (20 N)."""
-UNIT_MASS_FORCE = 2
-"""Index of the force reading (N, end of step) in UnitMass's observation."""
 
 GROUP_NAMES_CARTESIAN = ("lateral", "vertical", "rotation")
 GROUP_NAMES_UNIT_MASS = ("axis",)
@@ -76,13 +71,18 @@ def axis_groups(env: gym.Env) -> dict[str, np.ndarray]:
 
 
 def force_reader(env: gym.Env) -> Callable[[np.ndarray], float]:
-    """The observed contact force magnitude (N) of an observation of ``env``: UnitMass's force reading, or the
-    norm of the arm's F/T force (the sensor's reading, with its noise and delay, as the policy sees it)."""
+    """The observed contact force magnitude (N) of an observation of ``env``: UnitMass's force reading
+    (``observation_layout["force"]``), or the norm of the arm's F/T force (the first 3 entries of
+    ``observation_layout["wrench"]``: the sensor's reading, with its noise and delay, as the policy sees it)."""
+    layout = env.unwrapped.observation_layout
     if env.unwrapped.layout.gain_dim == 1:
-        return lambda obs: abs(float(obs[UNIT_MASS_FORCE]))
-    scale = 20.0  # WRENCH_SCALE's force entries (envs.robosuite_env); the obs holds wrench / scale
+        index = layout["force"].start
+        return lambda obs: abs(float(obs[index]))
+    wrench = layout["wrench"]
+    force = slice(wrench.start, wrench.start + 3)
+    scale = float(WRENCH_SCALE[0])  # the obs holds wrench / WRENCH_SCALE; the 3 force entries share one scale
 
-    return lambda obs: scale * float(np.linalg.norm(np.asarray(obs[CARTESIAN_WRENCH], dtype=np.float64)))
+    return lambda obs: scale * float(np.linalg.norm(np.asarray(obs[force], dtype=np.float64)))
 
 
 @dataclasses.dataclass(frozen=True)
