@@ -21,7 +21,9 @@ episodes:
 
 The best schedule is the better of 2 and 3 on the selection episodes. All
 three are then run on the *evaluation* episodes (n = ``episodes``), which no
-choice has seen. Episode i of seed s is reset with ``SEED_STRIDE * s + i``;
+choice has seen. Every episode runs through the one rollout loop
+(:func:`~impedance_gym.policies.rollout`): episode i of seed s is reset with
+:func:`~impedance_gym.policies.episode_seed` ``(s, i)`` = ``SEED_STRIDE * s + i``;
 the evaluation, selection and search seeds differ.
 
 Selection score: the objective metrics (:data:`TASKS`: success on every task;
@@ -63,6 +65,7 @@ import pandas as pd
 
 from ..control.exceptions import ImpedanceGymError
 from ..policies import FixedGainsPolicy, scripted_policy
+from ..policies.rollout import SEED_STRIDE, EpisodeRecord, rollout
 from ..policies.schedules import (
     PhaseGains,
     PhaseSchedule,
@@ -72,9 +75,8 @@ from ..policies.schedules import (
     hand_schedule,
 )
 from . import plots
-from .compare import SEED_STRIDE
-from .metrics import DESCRIPTIVE, METRICS, EpisodeRecord, episode_metrics
-from .report import render
+from .metrics import METRICS, episode_metrics, ranked
+from .render import render
 from .statistics import DEFAULT_REPS, bootstrap_mean_ci, json_safe, summarize
 
 GAP_THRESHOLD = 0.2
@@ -243,9 +245,9 @@ class OracleSettings:
 
     @staticmethod
     def _check_objective(objective: str, name: str = "objective") -> None:
-        ranked = [m for m in METRICS if m not in DESCRIPTIVE]
-        if objective not in ranked:
-            raise OracleError(f"{name} must be a ranked metric of {ranked}, got {objective!r}")
+        names = [metric.name for metric in ranked()]
+        if objective not in names:
+            raise OracleError(f"{name} must be a ranked metric of {names}, got {objective!r}")
 
 
 def check_env_id(env_id: str) -> None:
@@ -437,22 +439,6 @@ class SearchSpace:
 # -- running --------------------------------------------------------------------------------------------
 
 
-def run_records(policy: Any, env: gym.Env, seed: int, episodes: int) -> list[EpisodeRecord]:
-    """Episodes ``SEED_STRIDE * seed + i``, i < episodes, of ``policy`` on ``env``, as metric records."""
-    # ROLLOUT CALL SITE (the one place the oracle steps an env): today's evaluation loop,
-    # eval.compare.run_configuration_episodes (records built by eval.metrics.record_from_infos).
-    # Switch to the project's single rollout loop here.
-    from .compare import run_configuration_episodes
-
-    return [record for _, _, record in run_configuration_episodes(policy, env, [seed], episodes)]
-
-
-def record_metrics(record: EpisodeRecord) -> dict[str, float]:
-    """Every metric of one episode."""
-    # METRICS CALL SITE: today's eval.metrics.episode_metrics; switch to the metric registry here.
-    return episode_metrics(record)
-
-
 def _finite_mean(values: Sequence[float]) -> float:
     """Mean of the finite entries (NaN if none)."""
     values = np.asarray(values, dtype=float)
@@ -468,8 +454,7 @@ def selection_score(rows: Sequence[Mapping[str, float]], objectives: Sequence[st
     for objective in objectives:
         values = np.array([r[objective] for r in rows], dtype=float)
         finite = values[np.isfinite(values)]
-        sign = 1.0 if METRICS[objective][1] else -1.0
-        out.append(sign * float(finite.mean()) if finite.size else -math.inf)
+        out.append(METRICS[objective].key(float(finite.mean())) if finite.size else -math.inf)
     return (*out, float(np.mean([r["return"] for r in rows])))
 
 
@@ -481,7 +466,8 @@ class _Runner:
         self.steps: dict[str, int] = {}
 
     def run(self, candidate: Candidate, seed: int, episodes: int, purpose: str) -> list[EpisodeRecord]:
-        records = run_records(make_policy(candidate, self.env), self.env, seed, episodes)
+        """Episodes ``0 .. episodes - 1`` of ``seed`` (the rollout loop's seeding rule), counted under ``purpose``."""
+        records = rollout(make_policy(candidate, self.env), self.env, [seed], episodes)
         self.steps[purpose] = self.steps.get(purpose, 0) + sum(r.steps for r in records)
         return records
 
@@ -520,9 +506,9 @@ def search_schedule(
         steps = sum(r.steps for r in records)
         spent += steps
         if settings.search_metric == "return":
-            score = float(np.mean([r.rewards.sum() for r in records]))
+            score = float(np.mean([r.episode_return for r in records]))
         else:
-            score = selection_score([record_metrics(r) for r in records], (settings.search_metric,))[0]
+            score = selection_score([episode_metrics(r) for r in records], (settings.search_metric,))[0]
             score = score if np.isfinite(score) else -1e9  # CMA-ES needs a finite value
         study.tell(trial, score)
         rows.append({"trial": trial.number, "score": score, "steps": steps, **x})
@@ -588,8 +574,8 @@ def gap_verdict(
         raise OracleError(f"paired values need the same episodes, got {a.shape} and {b.shape}")
     both = np.isfinite(a) & np.isfinite(b)
     a, b = a[both], b[both]
-    higher = METRICS[metric][1]
-    unit = METRICS[metric][0]
+    higher = METRICS[metric].higher_is_better
+    unit = METRICS[metric].unit
     if len(a) < 2:
         sentence = f"**{metric}**: fewer than 2 episodes where both are defined (n = {len(a)}): **no gap** shown."
         nan = float("nan")
@@ -661,15 +647,15 @@ def compare_candidates(
     rows, records = [], {}
     for candidate in candidates:
         records[candidate.label] = runner.run(candidate, seed, episodes, "evaluation")
-        for i, record in enumerate(records[candidate.label]):
+        for record in records[candidate.label]:
             rows.append(
                 {
                     "label": candidate.label,
                     "kind": candidate.kind,
-                    "seed": seed,
-                    "episode": i,
+                    "seed": record.seed,
+                    "episode": record.episode,
                     "steps": record.steps,
-                    **record_metrics(record),
+                    **episode_metrics(record),
                 }
             )
     table = pd.DataFrame(rows)
@@ -726,7 +712,7 @@ def _run(
     for point in grid.points():
         candidate = fixed_candidate(env, point)
         records = runner.run(candidate, select_seed, settings.select_episodes, "grid")
-        rows = [record_metrics(r) for r in records]
+        rows = [episode_metrics(r) for r in records]
         score = selection_score(rows, objective)
         grid_candidates.append(candidate)
         grid_rows.append(
@@ -751,7 +737,7 @@ def _run(
     hand_params = hand_schedule(env)
     hand = Candidate("hand schedule", "hand", schedule=hand_params)
     hand_score = selection_score(
-        [record_metrics(r) for r in runner.run(hand, select_seed, settings.select_episodes, "selection")], objective
+        [episode_metrics(r) for r in runner.run(hand, select_seed, settings.select_episodes, "selection")], objective
     )
 
     log(f"hand schedule: selection score {hand_score}")
@@ -764,7 +750,7 @@ def _run(
     for index in order:
         candidate = Candidate(f"trial {int(search_table['trial'].iloc[index])}", "optimised", schedule=schedules[index])
         records = runner.run(candidate, select_seed, settings.select_episodes, "selection")
-        score = selection_score([record_metrics(r) for r in records], objective)
+        score = selection_score([episode_metrics(r) for r in records], objective)
         search_table.at[search_table.index[index], "selection_score"] = score
         if score > best_trial_score:
             best_trial, best_trial_score = index, score
@@ -792,7 +778,9 @@ def _run(
     search_table.to_csv(out / "search.csv", index=False)
     gaps = pd.DataFrame([dataclasses.asdict(v) for v in found])
     gaps.to_csv(out / "gaps.csv", index=False)
-    plots.bars(summary, out / "bars.png", metrics=tuple(dict.fromkeys(("success", *task.headline))))
+    # One family: every configuration is the scripted trajectory, so every one gets a bar.
+    family_of = {c.label: "scripted" for c in candidates}
+    plots.bars_detail(summary, family_of, out / "bars.png", metrics=tuple(dict.fromkeys(("success", *task.headline))))
     gains_vs_force(records, [hand.label, optimised.label], best_fixed.label, groups, out / "gains_vs_force.png")
 
     settings_out = {
@@ -835,9 +823,11 @@ def _run(
         "episodes": table.to_dict(orient="records"),
     }
     (out / "results.json").write_text(json.dumps(json_safe(results), indent=1, default=str))
-    markdown, page = render(report_blocks(results, candidates, summary, found, grid_table, search_table))
+    markdown, page = render(
+        report_blocks(results, candidates, summary, found, grid_table, search_table), title="impedance-gym oracle"
+    )
     (out / "report.md").write_text(markdown)
-    (out / "report.html").write_text(page.replace("impedance-gym eval", "impedance-gym oracle"))
+    (out / "report.html").write_text(page)
     return results
 
 
@@ -852,11 +842,11 @@ def _cell(summary: pd.DataFrame, label: str, metric: str) -> str:
 def oracle_table(summary: pd.DataFrame, found: Sequence[GapVerdict], labels: Sequence[str], metrics: Sequence[str]):
     """The headline table: a row per configuration (mean [95 % CI] (n)) and per schedule a row of paired
     differences against the best fixed gains, with the relative change and the verdict."""
-    rows = {label: {f"{m} ({METRICS[m][0]})": _cell(summary, label, m) for m in metrics} for label in labels}
+    rows = {label: {METRICS[m].title: _cell(summary, label, m) for m in metrics} for label in labels}
     for schedule in dict.fromkeys(v.schedule for v in found):
         row = {}
         for v in (v for v in found if v.schedule == schedule):
-            row[f"{v.metric} ({METRICS[v.metric][0]})"] = (
+            row[METRICS[v.metric].title] = (
                 f"{_fmt(v.diff)} [{_fmt(v.diff_low)}, {_fmt(v.diff_high)}] (n={v.n}), {_fmt(100 * v.relative)} %: "
                 f"{'GAP' if v.gap else 'no gap'}"
             )
