@@ -130,8 +130,8 @@ def _control_freq(env: gym.Env) -> float:
 
 def _force_limit(env: gym.Env) -> float:
     unwrapped = env.unwrapped
-    if hasattr(unwrapped, "force_limit"):
-        return float(unwrapped.force_limit)
+    if hasattr(unwrapped, "force_limit"):  # every id has it since issue 10; None: the task has no limit
+        return np.inf if unwrapped.force_limit is None else float(unwrapped.force_limit)
     module = __import__(type(unwrapped).__module__, fromlist=["FORCE_LIMIT"])
     return float(getattr(module, "FORCE_LIMIT", np.inf))
 
