@@ -48,7 +48,7 @@ from .unit_mass_v0 import (
     segment_samples,
 )
 
-REWARD_TERMS = ("force", "progress", "over_limit", "action_rate")
+REWARD_TERMS = ("force", "progress", "over_limit", "action_rate", "diverged")
 """The reward's named terms, in the single env's order (their sum is the reward)."""
 
 
@@ -366,8 +366,12 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
             "action_rate": -np.mean((unit - s["prev_action"]) ** 2, axis=1),
         }
         s["prev_action"] = unit
-        terms = {name: env.reward_weights[name] * raw[name] for name in REWARD_TERMS}
-        reward = 0.0 + terms["force"] + terms["progress"] + terms["over_limit"] + terms["action_rate"]
+        terms = {name: env.reward_weights[name] * raw[name] for name in REWARD_TERMS[:-1]}
+        stable_sum = 0.0 + terms["force"] + terms["progress"] + terms["over_limit"] + terms["action_rate"]
+        # a diverged step pays the worst stable rate for itself and each step it cuts off (as the single env)
+        remaining = np.maximum(1, env.episode_steps - s["elapsed"])
+        terms["diverged"] = np.where(unstable, env.worst_step_reward() * remaining - stable_sum, 0.0)
+        reward = stable_sum + terms["diverged"]
         terminated = unstable | (over_limit & env.terminate_on_force_limit)
         s["elapsed"] = s["elapsed"] + 1
         truncated = s["elapsed"] >= self.max_episode_steps

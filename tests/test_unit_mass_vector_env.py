@@ -187,3 +187,26 @@ def test_bad_constructor_arguments_are_the_single_envs_errors():
         make_vec(2, force_limit=-1.0)
     with pytest.raises(ValueError, match=r"^the vector env does not render, got render_mode='ansi'$"):
         make_vec(2, render_mode="ansi")
+
+
+def test_a_diverging_body_pays_what_a_single_env_pays():
+    """The diverged step's penalty (the worst stable rate for it and each step it cuts off) matches bit for bit."""
+    kwargs = {"gains": "variable_k", "gain_bounds": {"K": (10.0, 1e9)}, "gain_rate_limit": None}
+    n, seed = 4, 5
+    venv = make_vec(n, **kwargs)
+    singles = [gym.make(ENV_ID, **kwargs) for _ in range(n)]
+    venv.reset(seed=seed)
+    for i, env in enumerate(singles):
+        env.reset(seed=seed + i)
+    stiff = np.ones((n, venv.single_action_space.shape[0]), dtype=np.float32)  # full push at K* = 1e9 N/m
+    diverged = 0
+    for _ in range(5):
+        _, reward, terminated, _, info = venv.step(stiff)
+        for i, env in enumerate(singles):
+            _, single_reward, single_term, _, single_info = env.step(stiff[i])
+            assert reward[i] == single_reward and terminated[i] == single_term, i
+            diverged += bool(single_info["sim_unstable"])
+        if terminated.any():
+            break
+    assert diverged >= 1  # the case does diverge
+    assert (info["reward/diverged"][info["sim_unstable"]] < 0).all()
