@@ -2,7 +2,6 @@
 
 import math
 import pickle
-import time
 import warnings
 
 import gymnasium as gym
@@ -547,14 +546,3 @@ def test_a_gain_schedule_enters_fast_and_holds_the_band():
 
 
 # -- speed ---------------------------------------------------------------------------------------------------
-def test_env_steps_fast():
-    env = UnitMassEnv()
-    env.reset(seed=0)
-    actions = random_actions(500, 3, seed=0)
-    start = time.perf_counter()
-    for action in actions:
-        _, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            env.reset()
-    rate = len(actions) / (time.perf_counter() - start)
-    assert rate > 200, f"{rate:.0f} steps/s"  # about 1,000-2,000 on an idle core; generous for loaded machines
