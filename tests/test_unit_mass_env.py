@@ -543,6 +543,3 @@ def test_a_gain_schedule_enters_fast_and_holds_the_band():
     env.action_space.seed(0)
     random = evaluate(env, None, SEEDS)
     assert schedule["return"] > max(stiff["return"], compliant["return"]) + 10 > random["return"] + 10
-
-
-# -- speed ---------------------------------------------------------------------------------------------------
