@@ -360,26 +360,6 @@ def test_training_envs_are_subprocesses_or_not_as_configured():
         resolve_config(UNIT_MASS, "ppo", run={"vec_env": "threads"})
 
 
-@pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="SCHED_BATCH is Linux-only")
-def test_env_subprocesses_run_under_sched_batch_unless_told_not_to():
-    from stable_baselines3.common.vec_env import SubprocVecEnv
-
-    from impedance_gym.train.envs import make_training_env
-
-    for batch, policy in ((True, os.SCHED_BATCH), (False, os.sched_getscheduler(0))):
-        config = resolve_config(UNIT_MASS, "ppo", n_envs=2, run={"vec_env": "subproc", "batch_workers": batch})
-        venv = make_training_env(config, None)
-        try:
-            processes = venv.venv.venv.processes
-            assert isinstance(venv.venv.venv, SubprocVecEnv) and len(processes) == 2
-            assert [os.sched_getscheduler(p.pid) for p in processes] == [policy, policy]
-        finally:
-            venv.close()
-    assert os.sched_getscheduler(0) != os.SCHED_BATCH  # the trainer itself keeps its policy
-    with pytest.raises(InvalidHyperparamsError, match=r"^run setting batch_workers must be true or false, got 'yes'$"):
-        resolve_config(UNIT_MASS, "ppo", run={"batch_workers": "yes"})
-
-
 def test_a_second_run_into_the_same_directory_is_refused(finished_run):
     config, result = finished_run
     with pytest.raises(RunExistsError, match="already holds a run"):

@@ -78,10 +78,6 @@ class RunSettings:
         vec_env: ``"subproc"`` (one process per env when n_envs > 1), ``"dummy"`` (all in this process:
             faster for cheap envs, where the pipes cost more than the physics) or ``"vector"`` (the env's
             own numpy-batched VectorEnv, for ids that register one: UnitMass-v0).
-        batch_workers: run the env subprocesses under ``SCHED_BATCH`` (Linux; ignored elsewhere). Each step
-            wakes a worker through a pipe, and under ``SCHED_OTHER`` the woken worker preempts the trainer
-            before it has sent the other workers' actions; ``SCHED_BATCH`` keeps the same CPU share but does
-            not preempt on wake-up (docs/training.md).
     """
 
     eval_freq: int = 10_000
@@ -91,17 +87,12 @@ class RunSettings:
     torch_threads: int = 1
     device: str = "cpu"
     vec_env: str = "subproc"
-    batch_workers: bool = True
 
     def __post_init__(self) -> None:
         for field in ("eval_freq", "checkpoint_freq"):
             _check_int(field, getattr(self, field), minimum=0)
         for field in ("n_eval_episodes", "keep_checkpoints", "torch_threads"):
             _check_int(field, getattr(self, field), minimum=1)
-        if not isinstance(self.batch_workers, bool):
-            raise InvalidHyperparamsError(
-                f"run setting batch_workers must be true or false, got {self.batch_workers!r}"
-            )
         if not isinstance(self.device, str):
             raise InvalidHyperparamsError(f"run setting device must be a string, got {self.device!r}")
         if self.vec_env not in VEC_ENVS:

@@ -37,20 +37,6 @@ def make_env(
     return env
 
 
-def make_batch_scheduled_env(factory: Callable[[], gym.Env]) -> gym.Env:
-    """Put this process under ``SCHED_BATCH`` (where the OS has it), then ``factory()``: for env subprocesses.
-
-    A ``SCHED_BATCH`` process gets the same CPU share as a normal one but does not preempt the running
-    process when it wakes, so a worker woken by its action no longer preempts the trainer before the trainer
-    has sent the next worker its action (``RunSettings.batch_workers``).
-    """
-    import os
-
-    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-    return factory()
-
-
 def env_factory(config: TrainConfig, monitor_file: Path | None = None) -> Callable[[], gym.Env]:
     """A picklable zero-argument constructor of one env of ``config`` (for SubprocVecEnv)."""
     return functools.partial(make_env, config.env_id, config.env_kwargs, env_wrappers(config.hyperparams), monitor_file)
@@ -58,8 +44,8 @@ def env_factory(config: TrainConfig, monitor_file: Path | None = None) -> Callab
 
 def make_training_env(config: TrainConfig, monitor_dir: Path | None, normalize_stats: Path | None = None):
     """The training VecEnv: ``n_envs`` Monitors (SubprocVecEnv if n_envs > 1 and ``run.vec_env`` is ``"subproc"``,
-    its workers under ``SCHED_BATCH`` if ``run.batch_workers``; else DummyVecEnv; or the env's batched VectorEnv
-    under one VecMonitor, ``monitor/vector.monitor.csv``, if it is ``"vector"``), then VecNormalize if configured.
+    else DummyVecEnv; or the env's batched VectorEnv under one VecMonitor, ``monitor/vector.monitor.csv``,
+    if it is ``"vector"``), then VecNormalize if configured.
 
     Args:
         config: the run.
@@ -78,12 +64,8 @@ def make_training_env(config: TrainConfig, monitor_dir: Path | None, normalize_s
         factories = [
             env_factory(config, None if monitor_dir is None else monitor_dir / f"env{i}") for i in range(config.n_envs)
         ]
-        if config.n_envs > 1 and config.run.vec_env == "subproc":
-            if config.run.batch_workers:
-                factories = [functools.partial(make_batch_scheduled_env, factory) for factory in factories]
-            venv = SubprocVecEnv(factories)
-        else:
-            venv = DummyVecEnv(factories)
+        subproc = config.n_envs > 1 and config.run.vec_env == "subproc"
+        venv = SubprocVecEnv(factories) if subproc else DummyVecEnv(factories)
         if monitor_dir is None:
             venv = VecMonitor(venv, info_keywords=MONITOR_KEYWORDS)
     kwargs = normalize_kwargs(config.hyperparams)
