@@ -7,9 +7,9 @@
 # process (learner 4 % of the wall-clock); sac.yml at 0.37x (learner 64 %); SAC with 4 env steps per 2
 # gradient steps at 0.60x (48 %). `impedance-gym bench --train` measures every task and gains mode:
 # bench --train on Door-v0 (default config, same run, load 4.6-8): 0.50-0.60x one env process, learner 6-8 %.
-# After the env subprocesses moved to SCHED_BATCH (run.batch_workers), load 1.1-3.1 (nearly 2 free cores):
+# Run 3 (19:51-19:57 UTC), load 1.1-3.1, nearly 2 free cores:
 # 1.10x (variable_kd) and 1.07x (fixed), learner 9-10 %; CPU per training step 1.37-1.40x a random-action env
-# step (docs/training.md).
+# step. The rise is the low load's: at load 3.6-4.5 it was 0.60-0.81x (docs/training.md).
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_ppo).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
 default: true
