@@ -161,6 +161,7 @@ def test_load_a_run_directory_applies_the_saved_normalisation(run_dir):
     assert final.path.parent == run_dir / "final" and final.model.num_timesteps == 1024
 
 
+@pytest.mark.slow
 def test_make_env_keeps_kwargs_and_takes_overrides(tmp_path):
     out = tmp_path / "fixed"
     config = resolve_config(

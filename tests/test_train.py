@@ -340,6 +340,7 @@ def test_a_run_writes_checkpoints_evaluations_best_final_tensorboard_and_monitor
     assert len(monitors) == 2 and "is_success" in monitors[0].read_text().splitlines()[1]
 
 
+@pytest.mark.slow
 def test_training_envs_are_subprocesses_or_not_as_configured():
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
