@@ -52,7 +52,6 @@ import dataclasses
 import itertools
 import json
 import math
-import tempfile
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -77,6 +76,7 @@ from ..policies.schedules import (
 from . import plots
 from .metrics import METRICS, episode_metrics, ranked
 from .render import render
+from .report import write_probe
 from .statistics import DEFAULT_REPS, bootstrap_mean_ci, json_safe, summarize
 
 GAP_THRESHOLD = 0.2
@@ -263,12 +263,9 @@ def check_out_dir(out: Path) -> Path:
         OutputDirError: ``"cannot write to output directory 'x': <reason>"``.
     """
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".oracle-write-check"):
-            pass
-    except OSError as error:
-        raise OutputDirError(f"cannot write to output directory {str(out)!r}: {error.strerror or error}") from None
+    reason = write_probe(out)
+    if reason is not None:
+        raise OutputDirError(f"cannot write to output directory {str(out)!r}: {reason}")
     return out
 
 

@@ -68,13 +68,21 @@ def check_output(out: Path | str, overwrite: bool = False) -> Path:
     if present and not overwrite:
         raise OutputError(f"output directory {str(out)!r} already holds a run ({present[0]}); pass --overwrite "
                           "or choose another --out")  # fmt: skip
+    reason = write_probe(out)
+    if reason is not None:
+        raise OutputError(f"output directory {str(out)!r} is not writable: {reason}")
+    return out
+
+
+def write_probe(out: Path) -> str | None:
+    """Create ``out`` if missing and write (then remove) an empty file in it; the OS's reason if that fails."""
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=out, prefix=".write-probe-"):
             pass
     except OSError as error:
-        raise OutputError(f"output directory {str(out)!r} is not writable: {error.strerror or error}") from None
-    return out
+        return str(error.strerror or error)
+    return None
 
 
 def run_eval(
