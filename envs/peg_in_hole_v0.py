@@ -264,9 +264,9 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
             "yaw": _wrap_quarter(self._peg_yaw() - self.hole_yaw),
         }
 
-    def _contact_force(self) -> tuple[float, float]:
-        """Mean and peak contact force on the peg over the last step, N (zero right after a reset)."""
-        return self.sim_env.step_contact_force() if self.elapsed_steps else (0.0, 0.0)
+    def _contact_force(self) -> float:
+        """Mean contact force on the peg over the last step, N (zero right after a reset)."""
+        return self.sim_env.step_contact_force() if self.elapsed_steps else 0.0
 
     # -- task hooks ----------------------------------------------------------------------------------
     def _task_observation(self) -> np.ndarray:
@@ -282,7 +282,7 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
 
     def _reward_terms(self) -> dict[str, float]:
         g = self._geometry()
-        force = self._contact_force()[0]
+        force = self._contact_force()
         misalignment = min(g["lateral"] / 0.01, 1.0)
         height = max(0.0, -g["depth"])
         w = self.weights
@@ -309,6 +309,6 @@ class PegInHoleEnv(RobosuiteImpedanceEnv):
         return {
             "insertion_depth": g["depth"],
             "lateral_error": g["lateral"],
-            "contact_force": self._contact_force()[0],
+            "contact_force": self._contact_force(),
             "hole_position": self.hole_top.copy(),
         }

@@ -223,16 +223,16 @@ class ImpedancePegInHoleScene(ManipulationEnv):
         # forces (the peg carries no applied force, so its external force is all contact).
         force = float(np.linalg.norm(self.sim.data._data.cfrc_ext[self.peg_body_id, 3:]))
         if policy_step:
-            self.force_sum, self.force_peak, self.force_count = 0.0, 0.0, 0
+            self.force_sum, self.force_count = 0.0, 0
         self.force_sum += force
-        self.force_peak = max(self.force_peak, force)
         self.force_count += 1
         super()._pre_action(action, policy_step)
 
-    def step_contact_force(self) -> tuple[float, float]:
-        """Mean and peak magnitude of the peg's contact force over the last policy step's physics steps, N."""
+    def step_contact_force(self) -> float:
+        """Mean magnitude of the peg's contact force over the last policy step's physics steps, N (the peak is
+        the arm's ``peak_contact_force``, over every tool body)."""
         count = getattr(self, "force_count", 0)
-        return (self.force_sum / count, self.force_peak) if count else (0.0, 0.0)
+        return self.force_sum / count if count else 0.0
 
     def reward(self, action=None) -> float:
         return 0.0
