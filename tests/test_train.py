@@ -323,6 +323,7 @@ def test_a_run_records_its_configuration_commit_and_versions(finished_run):
         assert record["packages"][package], package
 
 
+@pytest.mark.slow
 def test_a_run_writes_checkpoints_evaluations_best_final_tensorboard_and_monitors(finished_run):
     _, result = finished_run
     out = result.out
@@ -361,6 +362,7 @@ def test_training_envs_are_subprocesses_or_not_as_configured():
         resolve_config(UNIT_MASS, "ppo", run={"vec_env": "threads"})
 
 
+@pytest.mark.slow
 def test_a_second_run_into_the_same_directory_is_refused(finished_run):
     config, result = finished_run
     with pytest.raises(RunExistsError, match="already holds a run"):
