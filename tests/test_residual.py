@@ -81,9 +81,35 @@ def test_a_rejected_action_changes_nothing_not_even_the_baseline(pair, bad, mess
         np.testing.assert_array_equal(a, b)
 
 
+FIXED = {"K": 66.9, "damping_ratio": 2.0}
+
+
+@pytest.mark.parametrize(
+    ("gain_action", "expected_K", "expected_zeta"),
+    [(0.0, 66.9, 2.0), (-1.0, 10.0, 0.3), (1.0, 3000.0, 2.0), (-0.5, np.sqrt(10.0 * 66.9), 1.15)],
+)
+def test_gain_origin_fixed_puts_the_zero_gain_action_at_the_fixed_gains(gain_action, expected_K, expected_zeta):
+    # UnitMass bounds: K 10-3000 N/m log-linear, zeta 0.3-2 linear. Half-way down from the fixed gains is the
+    # geometric mean of 10 and 66.9 N/m, and the arithmetic mean of 0.3 and 2.
+    env = ResidualWrapper(gym.make("impedance_gym/UnitMass-v0", fixed_gains=FIXED), 0.2, gain_origin="fixed")
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.0, gain_action, gain_action]))
+    assert info["K"][0] == pytest.approx(expected_K, rel=1e-9)
+    assert env.unwrapped.gains_in_force()["damping_ratio"][0] == pytest.approx(expected_zeta, rel=1e-9)
+
+
+def test_gain_origin_middle_is_the_middle_of_the_bounds():
+    env = ResidualWrapper(gym.make("impedance_gym/UnitMass-v0", fixed_gains=FIXED), 0.2)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(3))
+    assert info["K"][0] == pytest.approx(np.sqrt(10.0 * 3000.0), rel=1e-9)
+
+
 def test_bad_arguments_are_typed_errors():
     with pytest.raises(ValueError, match=r"residual_scale must be in \(0, 2\], got 0.0"):
         ResidualWrapper(gym.make("impedance_gym/UnitMass-v0"), residual_scale=0.0)
+    with pytest.raises(ValueError, match=r"gain_origin must be one of \['middle', 'fixed'\], got 'best'"):
+        ResidualWrapper(gym.make("impedance_gym/UnitMass-v0"), gain_origin="best")
     with pytest.raises(NoScriptedPolicyError, match="no scripted policy for 'CartPole-v1'"):
         ResidualWrapper(gym.make("CartPole-v1"))
 

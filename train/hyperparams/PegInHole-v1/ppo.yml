@@ -1,0 +1,31 @@
+# PPO on impedance_gym/PegInHole-v1: the default algorithm of this env (default: true), PegInHole-v0's ppo.yml
+# (residual learning on the task's scripted baseline, PegAlignAndDescendV1, x0.2; 2 subprocess envs) with the
+# zero gain action at the env's fixed gains (gain_origin: fixed; v0: the middle of the bounds, which breaks
+# v1's part within ~50 steps), so a gain-learning agent starts where the fixed-gain agent of the same
+# fixed_gains is, and with fewer evaluations: 10 episodes every 50 000 steps (v0: every 10 000), so that the single-process evaluation
+# costs about 3 % of a 1M-step run rather than 15 % (170-step episodes).
+# hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_ppo).
+# run: impedance-gym train's own settings, in environment steps summed over the envs.
+default: true
+hyperparams:
+  n_timesteps: 1000000
+  policy: MlpPolicy
+  n_envs: 2
+  normalize: dict(norm_obs=True, norm_reward=False)
+  env_wrapper:
+    - impedance_gym.policies.ResidualWrapper:
+        residual_scale: 0.2
+        gain_origin: fixed
+  n_steps: 512
+  batch_size: 128
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 0.0003
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: dict(log_std_init=-1.5, net_arch=[256, 256])
+run:
+  eval_freq: 50000
+  n_eval_episodes: 10
+  checkpoint_freq: 50000
