@@ -34,6 +34,11 @@ class Timing:
     repeats: int
 
 
+def _is_unit_mass(env_id: str) -> bool:
+    """UnitMass-v0 and -v1: one numpy body, no robosuite (no ``model`` or ``space`` argument)."""
+    return env_id.startswith("impedance_gym/UnitMass-")
+
+
 def time_call(call: Callable[[], object], repeats: int, batches: int, before_batch: Callable[[], object]) -> Timing:
     """CPU time per call of ``call`` (``time.process_time_ns``, steadier than wall time on a loaded machine).
 
@@ -190,14 +195,14 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
     for env_id in ids:
         for model in MODELS:
             kwargs = {"gains": "variable_kd"}
-            if env_id != "impedance_gym/UnitMass-v0":
+            if not _is_unit_mass(env_id):
                 kwargs.update(model=model, space="cartesian")
             elif model != "mujoco":
                 continue
             env = gym.make(env_id, **kwargs)
             env.reset(seed=0)
             keep.append(env)
-            name = f"{env_id} ({model})" if env_id != "impedance_gym/UnitMass-v0" else env_id
+            name = env_id if _is_unit_mass(env_id) else f"{env_id} ({model})"
             steppers[name] = _stepper(env, rng, env.action_space.low, env.action_space.high)
             resets[name] = lambda env=env: env.reset(seed=0)
         if env_id in STOCK_TASKS:
@@ -294,7 +299,7 @@ def fuzz_configs(env_id: str) -> list[dict[str, str]]:
     """gym.make kwargs the soak cycles through: every gains mode, and for the arm envs both spaces."""
     from .envs.action_space import GAINS_MODES
 
-    if env_id == "impedance_gym/UnitMass-v0":
+    if _is_unit_mass(env_id):
         return [{"gains": mode} for mode in GAINS_MODES]
     return [{"gains": mode, "space": space} for space in ("cartesian", "joint") for mode in GAINS_MODES]
 

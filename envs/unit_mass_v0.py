@@ -273,8 +273,6 @@ OBSERVATION_LAYOUT = ObservationLayout(
 )  # fmt: skip
 """The observation's named entries (the table in the module docstring); ``env.observation_layout``."""
 
-_RESET_OPTIONS = frozenset({"surface_position", "surface_estimate"})
-
 
 class PhysicsSample(NamedTuple):
     """One physics step, all at the state the law saw (``qdd`` is the acceleration that step applied).
@@ -329,6 +327,8 @@ class UnitMassEnv(gym.Env):
     """The seed's dynamics-free body pressing on an uncertain stiff surface (see the module docstring)."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi"], "render_fps": 20}
+    reset_options: ClassVar[frozenset[str]] = frozenset({"surface_position", "surface_estimate"})
+    """The keys ``reset(options=...)`` accepts."""
 
     def __init__(
         self,
@@ -442,8 +442,8 @@ class UnitMassEnv(gym.Env):
         self._force_max = self._force
         self.substeps = []
 
-    def _wall_force(self, q: float, qd: float) -> float:
-        """The wall's unilateral spring-damper force on contact (>= 0), N."""
+    def _wall_force(self, q: float, qd: float, time: float = 0.0) -> float:
+        """The wall's unilateral spring-damper force on contact (>= 0), N, at ``time`` (s; v0's wall stands still)."""
         penetration = q - self._surface
         if penetration <= 0.0:
             return 0.0
@@ -523,9 +523,9 @@ class UnitMassEnv(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         options = {} if options is None else dict(options)
-        unknown = sorted(set(options) - _RESET_OPTIONS)
+        unknown = sorted(set(options) - self.reset_options)
         if unknown:
-            raise ValueError(f"reset options has unknown keys {unknown}; valid keys are {sorted(_RESET_OPTIONS)}")
+            raise ValueError(f"reset options has unknown keys {unknown}; valid keys are {sorted(self.reset_options)}")
         rng = self.np_random
         q0 = float(rng.uniform(-self.reset_noise_scale, self.reset_noise_scale))
         surface = float(rng.uniform(*self.surface_range))
@@ -558,7 +558,7 @@ class UnitMassEnv(gym.Env):
 
         k, b, m = float(gains.stiffness[0, 0]), float(gains.damping[0, 0]), float(gains.inertia[0, 0])
         model, dt, record, wall = self.model_terms, self.dt, self.record_substeps, self._wall_force
-        push = self._push
+        push, disturbance = self._push, self._disturbance
         low, high = self.force_band
         half_width = 0.5 * (high - low) if high > low else 1.0
         hold_needed = self.hold_time - 1e-12
@@ -573,8 +573,9 @@ class UnitMassEnv(gym.Env):
         time = self._time
         for i in range(self.n_substeps):
             target = JointTarget(positions[i], velocities[i], accelerations[i])
-            force = wall(q, qd)
-            exerted = force - push  # tau_ext: what the body exerts on the wall and the pusher, along +q
+            force = wall(q, qd, time)
+            # tau_ext: what the body exerts on the wall and the pushers, along +q
+            exerted = force - push - disturbance(time, force, float(positions[i, 0]) - q)
             q_in[0], qd_in[0], tau_ext[0] = q, qd, exerted
             try:
                 tau = joint_impedance_torque(q_in, qd_in, target, gains, model, tau_ext)
@@ -617,7 +618,7 @@ class UnitMassEnv(gym.Env):
         self._hold = hold
         self._unstable = unstable
         if not unstable:
-            force = self._wall_force(q[0], qd[0])
+            force = self._wall_force(q[0], qd[0], time)
             force_max = max(force_max, force)
         self._force = force
         self._force_max = force_max
@@ -642,14 +643,30 @@ class UnitMassEnv(gym.Env):
         if unstable:  # the step pays the worst stable rate for itself and each step it cuts off
             remaining = max(1, self.episode_steps - self._steps + 1)
             terms["diverged"] = self.worst_step_reward() * remaining - sum(terms.values())
+        failed = self._failure_terms(terms, over_limit, unstable)
         reward = sum(terms.values())  # in the order of info's reward/<name> keys
         info = self._info()
         info.update({f"reward/{name}": value for name, value in terms.items()})
-        terminated = unstable or (over_limit and self.terminate_on_force_limit)
+        terminated = unstable or (over_limit and self.terminate_on_force_limit) or failed
         obs = self._observation()
         if not np.isfinite(obs).all():  # a corrupted state: a replay buffer must not get NaN
             obs = np.zeros_like(obs)
         return obs, float(reward), bool(terminated), False, info
+
+    # -- hooks of task variants (UnitMass-v1); v0's add nothing ---------------------------------------
+    def _disturbance(self, time: float, force: float, tracking_error: float) -> float:
+        """A force (N, along +q) pushing the body at one physics step, measured like any external force.
+
+        Args:
+            time: the physics step's time, s.
+            force: the wall's force at that step, N.
+            tracking_error: ``q* - q`` at that step, m.
+        """
+        return 0.0
+
+    def _failure_terms(self, terms: dict[str, float], over_limit: bool, unstable: bool) -> bool:
+        """Add a variant's reward terms for a task failure to ``terms`` (in place); True ends the episode."""
+        return False
 
     def render(self) -> str | None:
         """``"ansi"``: one text line with time, position, goal, surface, force and gains."""

@@ -107,6 +107,7 @@ class TaskSpec:
 
 TASKS: Mapping[str, TaskSpec] = {
     "impedance_gym/UnitMass-v0": TaskSpec("success", ("success", "time_to_success", "peak_force"), (2.0, 25.0), 1.0),
+    "impedance_gym/UnitMass-v1": TaskSpec("success", ("success", "time_to_success", "peak_force"), (2.0, 25.0), 0.5),
     "impedance_gym/PegInHole-v0": TaskSpec("success", ("success", "peak_force", "time_to_success"), (3.0, 60.0), 3.0),
     "impedance_gym/PegInHole-v1": TaskSpec("success", ("success", "peak_force", "time_to_success"), (10.0, 80.0), 3.0),
     "impedance_gym/Wipe-v0": TaskSpec("success", ("success", "force_rmse", "peak_force"), (3.0, 40.0), 3.0),

@@ -32,7 +32,6 @@ import numpy as np
 
 from .scripted import scripted_policy
 
-
 GAIN_ORIGINS = ("middle", "fixed")
 """What an all-zero gain action decodes to under :class:`ResidualWrapper`."""
 
@@ -99,4 +98,3 @@ class ResidualWrapper(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(combined)
         self._obs = obs
         return obs, reward, terminated, truncated, info
-

@@ -301,6 +301,17 @@ def _unit_mass_hand(env: gym.Env) -> ScheduleParams:
     )
 
 
+def _unit_mass_v1_hand(env: gym.Env) -> ScheduleParams:
+    """UnitMass-v1: stiff and damped in free motion (K* 3000 N/m, zeta 2: |Z| = 6860 N/m at 15 Hz rejects the
+    disturbance), soft and lightly damped in contact (300 N/m, zeta 0.5: |Z| = 783 N/m passes the surface's
+    vibration with a small force ripple); no force loop (the guarded press plans the goal from the contact)."""
+    return ScheduleParams(
+        free=PhaseGains(K={"axis": 3000.0}, damping_ratio={"axis": 2.0}),
+        contact=PhaseGains(K={"axis": 300.0}, damping_ratio={"axis": 0.5}),
+        contact_threshold=0.5,
+    )
+
+
 def _peg_hand(env: gym.Env) -> ScheduleParams:
     """PegInHole-v0: stiff while aligning (the lateral target is reached despite joint friction), then laterally
     and rotationally soft at contact so the chamfer can slide the peg in, vertically moderate to push."""
@@ -370,6 +381,7 @@ def _door_hand(env: gym.Env) -> ScheduleParams:
 HAND_SCHEDULES: Mapping[str, Callable[[gym.Env], ScheduleParams]] = MappingProxyType(
     {
         "impedance_gym/UnitMass-v0": _unit_mass_hand,
+        "impedance_gym/UnitMass-v1": _unit_mass_v1_hand,
         "impedance_gym/PegInHole-v0": _peg_hand,
         "impedance_gym/PegInHole-v1": _peg_v1_hand,
         "impedance_gym/Wipe-v0": _wipe_hand,

@@ -36,6 +36,7 @@ from ..envs.robosuite_env import WRENCH_SCALE
 SCRIPTED_POLICIES: Mapping[str, str] = MappingProxyType(
     {
         "impedance_gym/UnitMass-v0": "impedance_gym.policies.scripted:UnitMassApproachPress",
+        "impedance_gym/UnitMass-v1": "impedance_gym.policies.scripted:UnitMassGuardedPress",
         "impedance_gym/Reach-v0": "impedance_gym.policies.scripted:ReachPathFollower",
         "impedance_gym/Wipe-v0": "impedance_gym.policies.scripted:WipeSweep",
         "impedance_gym/Wipe-v1": "impedance_gym.policies.scripted:WipeNominalSweep",
@@ -106,6 +107,54 @@ class UnitMassApproachPress(ScriptedPolicy):
         slow_from = estimate - self.margin_sigmas * env.surface_noise
         step = env.max_increment if goal < slow_from else self.slow_speed / env.control_freq
         increment = float(np.clip(target - goal, -step, step))
+        return self.layout.encode(trajectory=np.array([increment / env.max_increment]))
+
+
+class UnitMassGuardedPress(ScriptedPolicy):
+    """UnitMass-v1: a guarded move, then the goal ``F / K*`` past where the body touched.
+
+    Full speed until ``margin_sigmas`` standard deviations of the estimate's error before the estimate, then
+    ``creep_speed`` until the observed force (reading or step peak) exceeds ``contact_threshold``; from then
+    on the goal is the position observed at that step plus the deflection that gives the middle of the force
+    band through the spring at the stiffness in force (``env.gains_in_force()``, read at every step, so held or
+    scheduled gains re-plan it) in series with the wall (``wall_stiffness``). Where it touches does not depend
+    on the gains (unlike v0's press, planned from the estimate).
+
+    Args:
+        env: a UnitMass-v1 env.
+        creep_speed: speed of the guarded approach, m/s.
+        margin_sigmas: where the guarded approach starts, in standard deviations of the estimate's error.
+        contact_threshold: observed force that ends the guarded approach, N.
+    """
+
+    def __init__(
+        self, env: gym.Env, creep_speed: float = 0.05, margin_sigmas: float = 2.5, contact_threshold: float = 0.5
+    ) -> None:
+        super().__init__(env)
+        self.creep_speed = float(creep_speed)
+        self.margin_sigmas = float(margin_sigmas)
+        self.contact_threshold = float(contact_threshold)
+        layout = self.unwrapped.observation_layout
+        self._position, self._force, self._peak = (layout[k].start for k in ("position", "force", "peak_force"))
+        self.touched_at: float | None = None
+
+    def reset(self) -> None:
+        self.touched_at = None
+
+    def action(self, obs: np.ndarray) -> np.ndarray:
+        env, state = self.unwrapped, self.unwrapped.state
+        goal = state["goal"]
+        if self.touched_at is None and max(obs[self._force], obs[self._peak]) > self.contact_threshold:
+            self.touched_at = float(obs[self._position])
+        if self.touched_at is None:
+            slow_from = state["surface_estimate"] - self.margin_sigmas * env.surface_noise
+            increment = env.max_increment if goal < slow_from else self.creep_speed / env.control_freq
+            if goal < slow_from:
+                increment = min(increment, slow_from - goal)
+        else:
+            compliance = 1.0 / float(env.gains_in_force()["K"][0]) + 1.0 / env.wall_stiffness  # spring, wall in series
+            target = self.touched_at + float(np.mean(env.force_band)) * compliance
+            increment = float(np.clip(target - goal, -env.max_increment, env.max_increment))
         return self.layout.encode(trajectory=np.array([increment / env.max_increment]))
 
 

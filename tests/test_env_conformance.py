@@ -13,7 +13,7 @@ import impedance_gym  # noqa: F401  (registers the ids)
 from impedance_gym.envs import ENVIRONMENTS
 from impedance_gym.envs.action_space import GAINS_MODES
 
-ROBOSUITE_IDS = [row.id for row in ENVIRONMENTS if row.id != "impedance_gym/UnitMass-v0"]
+ROBOSUITE_IDS = [row.id for row in ENVIRONMENTS if not row.id.startswith("impedance_gym/UnitMass-")]
 INFO_KEYS = {"ee_pos", "ee_quat", "ee_wrench", "contact_wrench", "K", "B", "M", "tau_cmd", "is_success", "sim_unstable"}
 
 

@@ -1,0 +1,208 @@
+"""``impedance_gym/UnitMass-v1``: UnitMass-v0's press, with a trade-off that changes at contact (issue 12). Pure numpy.
+
+## Description
+
+UnitMass-v0's body, law, wall and uncertain surface (:mod:`impedance_gym.envs.unit_mass_v0`;
+every v0 argument, the action and the observation are the same), with two
+15 Hz vibrations, above the 10 Hz Nyquist rate of the 20 Hz policy, and
+drawn per episode:
+
+* **in free motion, a disturbance force** ``A sin(2 pi f_d t + phi_d)`` pushes
+  the body until its first contact with the wall (A ~ U(``disturbance_amplitude``),
+  1–4 N). The force is measured, like any external force, so the closed loop stays
+  the designed ``M* e'' + B* e' + K* e = tau_ext`` with ``e = q* - q``: the
+  tracking error is ``A / |Z(w)|``, ``Z(w) = K* - M* w^2 + i B* w``, whatever
+  the virtual trajectory (it does not enter the error's dynamics). Until the
+  first contact the body must stay within ``tracking_tolerance`` (1 mm) of q*
+  (a tight guide): a larger ``|q* - q|`` at any physics step is a failure.
+  This needs ``|Z| >= A / 1 mm``, 1000–4000 N/m: stiff, or heavily damped.
+* **in contact, the surface vibrates**: the wall stands at
+  ``s + a sin(2 pi f_v t + phi_v)`` (a ~ U(``vibration_amplitude``), 0.5–1.5 mm).
+  Pressed on it, the body's force ripples by about ``a |Z| |Z_w| / |Z + Z_w|``
+  (``Z_w`` the wall's impedance, ``1e4 + 94 i`` N/m), and a goal planned from
+  where the body touched is off by up to ``K* a``; both must stay within the
+  band's 2 N half width for the 0.5 s hold: soft and lightly damped.
+
+Levers used (issue 12): **a trade-off between tracking and contact force**
+that **changes within the episode** (free motion, then contact), on top of
+v0's **uncertain contact** and **hard force limit**. Not used: axes needing
+different stiffness (one axis).
+
+With M* = 0.1 kg (``variable_kd`` does not set it), no fixed (K*, zeta) in the
+bounds meets both: free motion needs ``|Z| >= 1000`` (A = 1 N) to 4000 N/m
+(4 N), contact about ``0.93 a |Z| + K* a <= 2 N``, i.e. ``|Z| <= 1300`` to
+2150 N/m. The two-phase schedule 3000 N/m at zeta 2 (|Z| = 6860 N/m) until
+contact, then 300 N/m at zeta 0.5 (|Z| = 783 N/m) meets both for every draw.
+Over the draws, these formulas give the best fixed gains (about 250 N/m,
+zeta 2) 13 % success, and the schedule 100 % (the module's tests check the
+formulas against the simulation).
+
+The scripted baseline (:class:`~impedance_gym.policies.scripted.UnitMassGuardedPress`)
+is a guarded move that does not depend on the gains for its contact: full speed to
+2.5 standard deviations of the estimate's error before the estimate, then 5 cm/s until
+the force reading exceeds 0.5 N, then the goal ``F / K*`` (10 N at the stiffness in force)
+past where it touched.
+
+## Rewards
+
+v0's terms, plus ``failed``: 0, except on a step that ends the episode by a
+failure (the tracking tolerance exceeded, or the force limit, which v1 treats
+the same way): it then makes that step's reward ``worst_step_reward() * (T - t
++ 1)``, as ``diverged`` does, so that a failure never pays better than going on
+(v0's safety stop, paid only its ``over_limit`` penalty, can pay better).
+
+## Episode End
+
+v0's, and terminated on a failure (``info["failure"]``: ``"tracking"`` or
+``"force_limit"``; None otherwise). Success is v0's (the force held in the band
+for 0.5 s, never above the limit) and no failure.
+
+## Info
+
+v0's, plus ``disturbance_amplitude`` (N), ``vibration_amplitude`` (m), ``touched``
+(the wall has pushed on the body, which ends the disturbance), ``tracking_error_max``
+(m, the largest ``|q* - q|`` before the first touch) and ``failure``.
+
+## Arguments
+
+v0's (same defaults), plus:
+
+| Parameter             | Default          | Meaning                                              |
+|-----------------------|------------------|------------------------------------------------------|
+| disturbance_amplitude | (1.0, 4.0)       | range of A, N (uniform per episode)                  |
+| disturbance_freq      | 15.0             | Hz                                                   |
+| vibration_amplitude   | (0.0005, 0.0015) | range of a, m (uniform per episode)                  |
+| vibration_freq        | 15.0             | Hz                                                   |
+| tracking_tolerance    | 0.001            | largest ``|q* - q|`` before the first contact, m    |
+
+``reset(options=...)`` also accepts ``disturbance_amplitude`` and ``vibration_amplitude`` (pins for
+evaluation). The randomisation draws v0's values first, so a seed gives v0's surface.
+
+## Version History
+
+* v1: new (issue 12), beside v0. No vector entry point.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..control.exceptions import InvalidTaskArgumentError
+from .task_terms import interval, non_negative, positive
+from .unit_mass_v0 import UnitMassEnv
+
+FAILURES = ("tracking", "force_limit")
+"""The values of ``info["failure"]`` other than None."""
+
+
+class UnitMassV1Env(UnitMassEnv):
+    """UnitMass-v0 with a free-motion disturbance and a vibrating surface (see the module docstring)."""
+
+    reset_options: ClassVar[frozenset[str]] = UnitMassEnv.reset_options | {
+        "disturbance_amplitude",
+        "vibration_amplitude",
+    }
+
+    def __init__(
+        self,
+        disturbance_amplitude: tuple[float, float] = (1.0, 4.0),
+        disturbance_freq: float = 15.0,
+        disturbance_ramp: float = 0.3,
+        vibration_amplitude: tuple[float, float] = (0.0005, 0.0015),
+        vibration_freq: float = 15.0,
+        tracking_tolerance: float = 0.001,
+        **kwargs: Any,
+    ) -> None:
+        self.disturbance_range = interval("disturbance_amplitude", disturbance_amplitude, within=(0.0, 100.0))
+        self.disturbance_freq = positive("disturbance_freq", disturbance_freq)
+        self.disturbance_ramp = positive("disturbance_ramp", disturbance_ramp)
+        self.vibration_range = interval("vibration_amplitude", vibration_amplitude, within=(0.0, 0.05))
+        self.vibration_freq = positive("vibration_freq", vibration_freq)
+        self.tracking_tolerance = positive("tracking_tolerance", tracking_tolerance)
+        self._disturbance_amplitude = 0.0
+        self._disturbance_phase = 0.0
+        self._vibration_amplitude = 0.0
+        self._vibration_phase = 0.0
+        self._touched = False
+        self._tracking_error_max = 0.0
+        self._failure: str | None = None
+        super().__init__(**kwargs)
+        if self.vibration_range[1] >= self.surface_range[0]:
+            raise InvalidTaskArgumentError(
+                f"vibration_amplitude must stay below the nearest surface, got {vibration_amplitude} and "
+                f"surface_range {self.surface_range}"
+            )
+
+    # -- state ----------------------------------------------------------------------------------
+    def _set_initial_state(self, q0: float, surface: float, estimate: float) -> None:
+        super()._set_initial_state(q0, surface, estimate)
+        self._touched = False
+        self._tracking_error_max = 0.0
+        self._failure = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed, options=options)  # checks the options; draws v0's values first
+        options = {} if options is None else options
+        rng = self.np_random
+        self._disturbance_amplitude = float(rng.uniform(*self.disturbance_range))
+        self._disturbance_phase = float(rng.uniform(0.0, 2.0 * math.pi))
+        self._vibration_amplitude = float(rng.uniform(*self.vibration_range))
+        self._vibration_phase = float(rng.uniform(0.0, 2.0 * math.pi))
+        if "disturbance_amplitude" in options:
+            self._disturbance_amplitude = non_negative("disturbance_amplitude", options["disturbance_amplitude"])
+        if "vibration_amplitude" in options:
+            self._vibration_amplitude = non_negative("vibration_amplitude", options["vibration_amplitude"])
+        self._force = self._wall_force(float(self._q[0]), float(self._qd[0]), 0.0)
+        self._force_reading = self._read_force()
+        return self._observation(), self._info()
+
+    # -- the two vibrations ---------------------------------------------------------------------
+    def _wall_force(self, q: float, qd: float, time: float = 0.0) -> float:
+        angle = 2.0 * math.pi * self.vibration_freq * time + self._vibration_phase
+        wall = self._surface + self._vibration_amplitude * math.sin(angle)
+        penetration = q - wall
+        if penetration <= 0.0:
+            return 0.0
+        wall_velocity = 2.0 * math.pi * self.vibration_freq * self._vibration_amplitude * math.cos(angle)
+        return max(0.0, self.wall_stiffness * penetration + self.wall_damping * (qd - wall_velocity))
+
+    def _disturbance(self, time: float, force: float, tracking_error: float) -> float:
+        if self._touched or force > 0.0:
+            self._touched = True
+            return 0.0
+        self._tracking_error_max = max(self._tracking_error_max, abs(tracking_error))
+        angle = 2.0 * math.pi * self.disturbance_freq * time + self._disturbance_phase
+        ramp = 1.0 if time >= self.disturbance_ramp else 0.5 - 0.5 * math.cos(math.pi * time / self.disturbance_ramp)
+        return ramp * self._disturbance_amplitude * math.sin(angle)
+
+    def _failure_terms(self, terms: dict[str, float], over_limit: bool, unstable: bool) -> bool:
+        if self._failure is None and not unstable:
+            if self._tracking_error_max > self.tracking_tolerance:
+                self._failure = "tracking"
+            elif over_limit and self.terminate_on_force_limit:
+                self._failure = "force_limit"
+        failed = self._failure is not None and not unstable
+        terms["failed"] = 0.0
+        if failed:  # the step pays the worst stable rate for itself and each step it cuts off
+            remaining = max(1, self.episode_steps - self._steps + 1)
+            terms["failed"] = self.worst_step_reward() * remaining - sum(terms.values())
+        return failed
+
+    def _info(self) -> dict[str, Any]:
+        info = super()._info()
+        info.update(
+            {
+                "disturbance_amplitude": self._disturbance_amplitude,
+                "vibration_amplitude": self._vibration_amplitude,
+                "touched": self._touched,
+                "tracking_error_max": self._tracking_error_max,
+                "failure": self._failure,
+                "is_success": info["is_success"] and self._failure is None,
+            }
+        )
+        return info
