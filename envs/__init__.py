@@ -24,7 +24,12 @@ ENVIRONMENTS: tuple[EnvRegistration, ...] = (
         60,
         "impedance_gym.envs.unit_mass_v0_vector:UnitMassVectorEnv",
     ),
-    EnvRegistration("impedance_gym/UnitMass-v1", "impedance_gym.envs.unit_mass_v1:UnitMassV1Env", 60),
+    EnvRegistration(
+        "impedance_gym/UnitMass-v1",
+        "impedance_gym.envs.unit_mass_v1:UnitMassV1Env",
+        60,
+        "impedance_gym.envs.unit_mass_v1_vector:UnitMassV1VectorEnv",
+    ),
     EnvRegistration("impedance_gym/Reach-v0", "impedance_gym.envs.reach_v0:ReachEnv", 100),
     EnvRegistration("impedance_gym/Door-v0", "impedance_gym.envs.door_v0:DoorEnv", 150),
     EnvRegistration("impedance_gym/Wipe-v0", "impedance_gym.envs.wipe_v0:WipeEnv", 200),

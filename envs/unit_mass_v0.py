@@ -535,6 +535,7 @@ class UnitMassEnv(gym.Env):
         estimate = surface + error
         if "surface_estimate" in options:
             estimate = float(as_array("surface_estimate", options["surface_estimate"], ()))
+        self._reset_variant(rng, options)
         self._set_initial_state(q0, surface, estimate)
         self._force_reading = self._read_force()
         return self._observation(), self._info()
@@ -663,6 +664,9 @@ class UnitMassEnv(gym.Env):
             tracking_error: ``q* - q`` at that step, m.
         """
         return 0.0
+
+    def _reset_variant(self, rng: np.random.Generator, options: Mapping[str, Any]) -> None:
+        """Draw a variant's episode values at reset, after v0's and before the initial state is set."""
 
     def _failure_terms(self, terms: dict[str, float], over_limit: bool, unstable: bool) -> bool:
         """Add a variant's reward terms for a task failure to ``terms`` (in place); True ends the episode."""

@@ -79,6 +79,8 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
     """N UnitMass-v0 bodies in numpy arrays (see the module docstring)."""
 
     metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    env_class: ClassVar[type[UnitMassEnv]] = UnitMassEnv
+    """The single env each body is (a variant's vector env names its own)."""
 
     def __init__(
         self,
@@ -97,7 +99,7 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
         if kwargs.get("render_mode") is not None:
             raise ValueError(f"the vector env does not render, got render_mode={kwargs['render_mode']!r}")
         # validates the arguments; its layout and settings (the episode length included) are shared
-        self.template = UnitMassEnv(episode_steps=max_episode_steps, **kwargs)
+        self.template = self.env_class(episode_steps=max_episode_steps, **kwargs)
         self.num_envs = int(num_envs)
         self.max_episode_steps = max_episode_steps
         self.metadata = {**self.metadata, "autoreset_mode": mode}
@@ -145,6 +147,31 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
         row.update({f"value_{key}": values[key] for key in GAIN_KEYS})
         return row
 
+    # -- hooks of a variant's vector env (UnitMass-v1); v0's are the still wall and no push -------------------
+    def _draw_variant(self, rng: np.random.Generator) -> tuple[float, ...]:
+        """A body's draws after v0's at reset, in the single env's order (v0: none)."""
+        return ()
+
+    def _reset_variant(self, index: np.ndarray, draws: np.ndarray) -> None:
+        """Store the draws (count, n) of the bodies in ``index`` being reset."""
+
+    def _wall(self, time: np.ndarray, surface: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The wall's position (N,) and velocity ((N,) or None: still) at each body's ``time``."""
+        return surface, None
+
+    def _push(
+        self, time: np.ndarray, force: np.ndarray, tracking_error: np.ndarray, live: np.ndarray
+    ) -> np.ndarray | None:
+        """The variant's force (N,) on the bodies at one physics step (None: none); ``live`` bodies count it."""
+        return None
+
+    def _variant_failure(self, over_limit: np.ndarray, unstable: np.ndarray) -> np.ndarray | None:
+        """Bodies (N,) whose step ends the episode by a task failure, paid as ``failed`` (None: v0, no term)."""
+        return None
+
+    def _variant_infos(self) -> dict[str, np.ndarray]:
+        return {}
+
     def _reset_bodies(self, mask: np.ndarray) -> None:
         """Draw new episodes for the bodies in ``mask`` (N,) from their generators, as UnitMassEnv.reset does."""
         env, s = self.template, self._state
@@ -155,11 +182,13 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
         count = index.size
         q0, surface, error = np.empty(count), np.empty(count), np.empty(count)
         low, high = env.surface_range
+        variant = []
         for j, i in enumerate(index):  # per body, in the single env's order of draws
             rng = self._generators[i]
             q0[j] = rng.uniform(-env.reset_noise_scale, env.reset_noise_scale)
             surface[j] = rng.uniform(low, high)
             error[j] = rng.normal()
+            variant.append(self._draw_variant(rng))
         estimate = surface + env.surface_noise * error
         every = count == self.num_envs
         for key, value in self._row.items():
@@ -171,16 +200,22 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
             s[key][index] = q0
         s["surface"][index] = surface
         s["estimate"][index] = estimate
-        force = self._wall_force(q0, np.zeros(count), surface)
+        self._reset_variant(index, np.array(variant, dtype=np.float64).reshape(count, -1))
+        wall, wall_velocity = self._wall(np.zeros(self.num_envs), s["surface"])
+        velocity = None if wall_velocity is None else wall_velocity[index]
+        force = self._wall_force(q0, np.zeros(count), wall[index], velocity)
         s["force"][index] = force
         s["force_max"][index] = force
         s["reading"][index] = self._read_force(force, index)
         self._needs_reset[index] = False
 
-    def _wall_force(self, q: np.ndarray, qd: np.ndarray, surface: np.ndarray) -> np.ndarray:
+    def _wall_force(
+        self, q: np.ndarray, qd: np.ndarray, surface: np.ndarray, surface_velocity: np.ndarray | None = None
+    ) -> np.ndarray:
         env = self.template
         penetration = q - surface
-        push = np.maximum(0.0, env.wall_stiffness * penetration + env.wall_damping * qd)
+        relative = qd if surface_velocity is None else qd - surface_velocity
+        push = np.maximum(0.0, env.wall_stiffness * penetration + env.wall_damping * relative)
         return np.where(penetration <= 0.0, 0.0, push)
 
     def _read_force(self, force: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -213,6 +248,7 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
             "is_success": s["held"] & ~s["failed"],
             "sim_unstable": s["unstable"].copy(),
             "virtual_position": s["target_position"].copy(),
+            **self._variant_infos(),
         }
         every = np.ones(self.num_envs, dtype=bool)
         for key in list(info):
@@ -300,12 +336,16 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
         wall_k, wall_c = env.wall_stiffness, env.wall_damping
         for i in range(env.n_substeps):
             position, velocity, acceleration = samples[i]
-            penetration = q - surface
-            new_force = wall_k * penetration + wall_c * qd  # _wall_force, inlined (this loop is the env's cost)
+            wall, wall_velocity = self._wall(time, surface)
+            penetration = q - wall
+            relative = qd if wall_velocity is None else qd - wall_velocity
+            new_force = wall_k * penetration + wall_c * relative  # _wall_force, inlined (this loop is the env's cost)
             np.maximum(new_force, 0.0, out=new_force)
             np.copyto(new_force, 0.0, where=penetration <= 0.0)
-            new_tau = batched_joint_torque(q, qd, position, velocity, acceleration, k, b, m_inv, new_force)
-            qdd = new_tau - new_force  # the plant: qdd + tau_ext = tau_cmd
+            push = self._push(time, new_force, position - q, alive)
+            exerted = new_force if push is None else new_force - push  # tau_ext, as the single env's
+            new_tau = batched_joint_torque(q, qd, position, velocity, acceleration, k, b, m_inv, exerted)
+            qdd = new_tau - exerted  # the plant: qdd + tau_ext = tau_cmd
             below = new_force < low
             outside = below | (new_force > high)
             distance = np.where(below, low - new_force, new_force - high) / half_width
@@ -341,7 +381,7 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
             q, qd = np.where(alive, q_next, q), np.where(alive, qd_next, qd)
 
         # Commit the step (the resetting bodies are overwritten below).
-        end_force = self._wall_force(q, qd, surface)
+        end_force = self._wall_force(q, qd, *self._wall(time, surface))
         force = np.where(unstable, force, end_force)
         force_max = np.where(unstable, force_max, np.maximum(force_max, end_force))
         over_limit = unstable | (force_max > env.force_limit)
@@ -373,6 +413,11 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
         terms["diverged"] = np.where(unstable, env.worst_step_reward() * remaining - stable_sum, 0.0)
         reward = stable_sum + terms["diverged"]
         terminated = unstable | (over_limit & env.terminate_on_force_limit)
+        failed = self._variant_failure(over_limit, unstable)
+        if failed is not None:  # as the single env's failed term: the worst stable rate for what the step cuts off
+            terms["failed"] = np.where(failed, env.worst_step_reward() * remaining - reward, 0.0)
+            reward = reward + terms["failed"]
+            terminated |= failed
         s["elapsed"] = s["elapsed"] + 1
         truncated = s["elapsed"] >= self.max_episode_steps
 

@@ -86,6 +86,7 @@ evaluation). The randomisation draws v0's values first, so a seed gives v0's sur
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -96,6 +97,28 @@ from .unit_mass_v0 import UnitMassEnv
 
 FAILURES = ("tracking", "force_limit")
 """The values of ``info["failure"]`` other than None."""
+
+
+Values = float | np.ndarray
+"""A float for one body, an (N,) array for the batched env."""
+
+
+def wall_motion(surface: Values, amplitude: Values, phase: Values, freq: float, time: Values) -> tuple[Values, Values]:
+    """The vibrating wall's position and velocity (m, m/s) at ``time`` (s): ``surface + a sin(w t + phi)``.
+
+    numpy's sin and cos, for floats as for arrays, so one body and the batched env
+    (:mod:`impedance_gym.envs.unit_mass_v1_vector`) agree bit for bit.
+    """
+    omega = 2.0 * np.pi * freq
+    angle = omega * time + phase
+    return surface + amplitude * np.sin(angle), omega * amplitude * np.cos(angle)
+
+
+def disturbance_force(amplitude: Values, phase: Values, freq: float, ramp: float, time: Values) -> Values:
+    """The free-motion disturbance (N) at ``time`` (s): ``A sin(w t + phi)``, faded in by a raised cosine over
+    ``ramp`` seconds (exactly 1 from then on: ``cos(pi) = -1`` in floating point)."""
+    envelope = 0.5 - 0.5 * np.cos(np.pi * np.minimum(time, ramp) / ramp)
+    return envelope * amplitude * np.sin(2.0 * np.pi * freq * time + phase)
 
 
 class UnitMassV1Env(UnitMassEnv):
@@ -143,12 +166,7 @@ class UnitMassV1Env(UnitMassEnv):
         self._tracking_error_max = 0.0
         self._failure = None
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed, options=options)  # checks the options; draws v0's values first
-        options = {} if options is None else options
-        rng = self.np_random
+    def _reset_variant(self, rng: np.random.Generator, options: Mapping[str, Any]) -> None:
         self._disturbance_amplitude = float(rng.uniform(*self.disturbance_range))
         self._disturbance_phase = float(rng.uniform(0.0, 2.0 * math.pi))
         self._vibration_amplitude = float(rng.uniform(*self.vibration_range))
@@ -157,28 +175,27 @@ class UnitMassV1Env(UnitMassEnv):
             self._disturbance_amplitude = non_negative("disturbance_amplitude", options["disturbance_amplitude"])
         if "vibration_amplitude" in options:
             self._vibration_amplitude = non_negative("vibration_amplitude", options["vibration_amplitude"])
-        self._force = self._wall_force(float(self._q[0]), float(self._qd[0]), 0.0)
-        self._force_reading = self._read_force()
-        return self._observation(), self._info()
 
     # -- the two vibrations ---------------------------------------------------------------------
     def _wall_force(self, q: float, qd: float, time: float = 0.0) -> float:
-        angle = 2.0 * math.pi * self.vibration_freq * time + self._vibration_phase
-        wall = self._surface + self._vibration_amplitude * math.sin(angle)
+        wall, wall_velocity = wall_motion(
+            self._surface, self._vibration_amplitude, self._vibration_phase, self.vibration_freq, time
+        )
         penetration = q - wall
         if penetration <= 0.0:
             return 0.0
-        wall_velocity = 2.0 * math.pi * self.vibration_freq * self._vibration_amplitude * math.cos(angle)
-        return max(0.0, self.wall_stiffness * penetration + self.wall_damping * (qd - wall_velocity))
+        return max(0.0, float(self.wall_stiffness * penetration + self.wall_damping * (qd - wall_velocity)))
 
     def _disturbance(self, time: float, force: float, tracking_error: float) -> float:
         if self._touched or force > 0.0:
             self._touched = True
             return 0.0
         self._tracking_error_max = max(self._tracking_error_max, abs(tracking_error))
-        angle = 2.0 * math.pi * self.disturbance_freq * time + self._disturbance_phase
-        ramp = 1.0 if time >= self.disturbance_ramp else 0.5 - 0.5 * math.cos(math.pi * time / self.disturbance_ramp)
-        return ramp * self._disturbance_amplitude * math.sin(angle)
+        return float(
+            disturbance_force(
+                self._disturbance_amplitude, self._disturbance_phase, self.disturbance_freq, self.disturbance_ramp, time
+            )
+        )
 
     def _failure_terms(self, terms: dict[str, float], over_limit: bool, unstable: bool) -> bool:
         if self._failure is None and not unstable:

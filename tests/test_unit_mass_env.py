@@ -130,7 +130,9 @@ def test_import_registers_unit_mass_with_a_string_entry_point_and_a_time_limit()
 
 
 def _only_unbounded_observation_warnings(caught):
-    return [str(w.message) for w in caught if "infinity" not in str(w.message)]
+    # Gymnasium also warns that v0 "is out of date" once a v1 of the id is registered (UnitMass-v1).
+    expected = ("infinity", "is out of date")
+    return [str(w.message) for w in caught if not any(text in str(w.message) for text in expected)]
 
 
 @pytest.mark.parametrize("mode", GAINS_MODES)

@@ -172,3 +172,39 @@ def test_the_hand_schedule_beats_soft_and_stiff_fixed_gains_for_the_predicted_re
     assert soft_failures["tracking"] >= 18 and soft_success <= 0.1  # |Z| = 783 N/m: A / |Z| > 1 mm for A > 0.8 N
     assert stiff_failures[None] == 20 and stiff_success == 0.0  # no failure, but the ripple leaves the band
     assert hand_success == 1.0 and hand_failures[None] == 20
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{}, {"gains": "fixed", "fixed_gains": {"K": 3000.0, "damping_ratio": 2.0}}, {"force_noise": 0.3}],
+)
+def test_body_i_of_the_vector_env_is_a_single_env_seeded_seed_plus_i_bit_for_bit(kwargs):
+    """Observations, rewards, flags and v1's info of every body equal a single env's exactly, across autoresets
+    (failures by tracking and by the force limit, and time limits)."""
+    n, seed, steps = 6, 3, 150
+    venv = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    singles = [gym.make(ENV_ID, **kwargs) for _ in range(n)]
+    obs, _ = venv.reset(seed=seed)
+    for i, env in enumerate(singles):
+        assert np.array_equal(obs[i], env.reset(seed=seed + i)[0])
+    rng = np.random.default_rng(0)
+    pending, ends = [False] * n, collections.Counter()
+    for _ in range(steps):
+        batch = rng.uniform(-0.6, 1.0, (n, venv.single_action_space.shape[0])).astype(np.float32)
+        obs, reward, terminated, truncated, info = venv.step(batch)
+        for i, env in enumerate(singles):
+            if pending[i]:  # NEXT_STEP: the step after an episode's end resets that body
+                expected, single_info = (env.reset()[0], 0.0, False, False), None
+            else:
+                single_obs, single_reward, single_term, single_trunc, single_info = env.step(batch[i])
+                expected = (single_obs, single_reward, single_term, single_trunc)
+            got = (obs[i], reward[i], terminated[i], truncated[i])
+            assert np.array_equal(got[0], expected[0]) and got[1:] == expected[1:], (i, got, expected)
+            if single_info is not None:
+                for key in ("touched", "tracking_error_max", "is_success"):
+                    assert info[key][i] == single_info[key], key
+                assert info["task_failed"][i] == (single_info["failure"] is not None)
+                if single_term or single_trunc:
+                    ends[single_info["failure"] if single_term else "time limit"] += 1
+            pending[i] = bool(terminated[i] or truncated[i])
+    assert sum(ends.values()) >= n and (ends["tracking"] or ends["force_limit"])
