@@ -27,7 +27,7 @@ ENVIRONMENTS: tuple[EnvRegistration, ...] = (
     EnvRegistration(
         "impedance_gym/UnitMass-v1",
         "impedance_gym.envs.unit_mass_v1:UnitMassV1Env",
-        60,
+        80,
         "impedance_gym.envs.unit_mass_v1_vector:UnitMassV1VectorEnv",
     ),
     EnvRegistration("impedance_gym/Reach-v0", "impedance_gym.envs.reach_v0:ReachEnv", 100),

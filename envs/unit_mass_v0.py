@@ -499,7 +499,7 @@ class UnitMassEnv(gym.Env):
     @property
     def episode_steps(self) -> int:
         """T, the time limit in policy steps: ``episode_steps`` if given, else the registration's 60."""
-        return self._episode_steps or registered_episode_steps(UnitMassEnv)
+        return self._episode_steps or registered_episode_steps(type(self))
 
     def set_episode_steps(self, steps: int | None) -> None:
         """Set :attr:`episode_steps` (None: the registration's 60)."""

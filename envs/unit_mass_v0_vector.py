@@ -3,7 +3,7 @@
 ``gym.make_vec("impedance_gym/UnitMass-v0", num_envs=N, vectorization_mode="vector_entry_point", **kwargs)``
 returns :class:`UnitMassVectorEnv`. It takes :class:`~impedance_gym.envs.unit_mass_v0.UnitMassEnv`'s keyword
 arguments (validated by building one UnitMassEnv, whose action layout, Hermite basis and settings it shares),
-plus ``max_episode_steps`` (the registration's 60 by default) and ``autoreset_mode``.
+plus ``max_episode_steps`` (by default the registration's: 60 for v0) and ``autoreset_mode``.
 
 Body i is the single env, bit for bit: the same law, plant, rewards and per-episode randomisation, each body
 with its own generator, seeded ``seed + i`` by ``reset(seed=seed)`` (Gymnasium's convention for vector envs;
@@ -38,6 +38,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from ..control.exceptions import NonFiniteError, ShapeError
+from . import registered_episode_steps
 from .action_space import GAIN_KEYS
 from .unit_mass_v0 import (
     DIVERGED_POSITION,
@@ -85,12 +86,14 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
     def __init__(
         self,
         num_envs: int,
-        max_episode_steps: int = 60,
+        max_episode_steps: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if max_episode_steps is None:
+            max_episode_steps = registered_episode_steps(self.env_class)
         if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}")
         mode = AutoresetMode(autoreset_mode)
@@ -165,9 +168,20 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
         """The variant's force (N,) on the bodies at one physics step (None: none); ``live`` bodies count it."""
         return None
 
-    def _variant_failure(self, over_limit: np.ndarray, unstable: np.ndarray) -> np.ndarray | None:
-        """Bodies (N,) whose step ends the episode by a task failure, paid as ``failed`` (None: v0, no term)."""
-        return None
+    def _variant_terms(
+        self,
+        terms: dict[str, np.ndarray],
+        reward: np.ndarray,
+        over_limit: np.ndarray,
+        unstable: np.ndarray,
+        remaining: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Add a variant's reward terms to ``terms`` (in place, after v0's, in the single env's order of summing).
+
+        Returns:
+            the reward with them, and the bodies (N,) whose step ends the episode by a task failure (None: v0).
+        """
+        return reward, None
 
     def _variant_infos(self) -> dict[str, np.ndarray]:
         return {}
@@ -413,10 +427,8 @@ class UnitMassVectorEnv(gym.vector.VectorEnv):
         terms["diverged"] = np.where(unstable, env.worst_step_reward() * remaining - stable_sum, 0.0)
         reward = stable_sum + terms["diverged"]
         terminated = unstable | (over_limit & env.terminate_on_force_limit)
-        failed = self._variant_failure(over_limit, unstable)
-        if failed is not None:  # as the single env's failed term: the worst stable rate for what the step cuts off
-            terms["failed"] = np.where(failed, env.worst_step_reward() * remaining - reward, 0.0)
-            reward = reward + terms["failed"]
+        reward, failed = self._variant_terms(terms, reward, over_limit, unstable, remaining)
+        if failed is not None:
             terminated |= failed
         s["elapsed"] = s["elapsed"] + 1
         truncated = s["elapsed"] >= self.max_episode_steps

@@ -92,10 +92,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..control.exceptions import InvalidTaskArgumentError
-from .task_terms import interval, non_negative, positive
+from .task_terms import interval, non_negative, positive, reward_weights
 from .unit_mass_v0 import UnitMassEnv
 
-FAILURES = ("tracking", "force_limit")
+FAILURES = ("force_limit",)
 """The values of ``info["failure"]`` other than None."""
 
 
@@ -137,6 +137,8 @@ class UnitMassV1Env(UnitMassEnv):
         vibration_amplitude: tuple[float, float] = (0.0005, 0.0015),
         vibration_freq: float = 15.0,
         tracking_tolerance: float = 0.001,
+        tracking_penalty: float = 5.0,
+        surface_range: tuple[float, float] = (0.28, 0.32),
         **kwargs: Any,
     ) -> None:
         self.disturbance_range = interval("disturbance_amplitude", disturbance_amplitude, within=(0.0, 100.0))
@@ -151,8 +153,11 @@ class UnitMassV1Env(UnitMassEnv):
         self._vibration_phase = 0.0
         self._touched = False
         self._tracking_error_max = 0.0
+        self._tracking_error_step = 0.0
+        self._tracking_violated = False
         self._failure: str | None = None
-        super().__init__(**kwargs)
+        super().__init__(surface_range=surface_range, **kwargs)
+        self.reward_weights.update(reward_weights(tracking=("tracking_penalty", tracking_penalty)))
         if self.vibration_range[1] >= self.surface_range[0]:
             raise InvalidTaskArgumentError(
                 f"vibration_amplitude must stay below the nearest surface, got {vibration_amplitude} and "
@@ -164,7 +169,13 @@ class UnitMassV1Env(UnitMassEnv):
         super()._set_initial_state(q0, surface, estimate)
         self._touched = False
         self._tracking_error_max = 0.0
+        self._tracking_error_step = 0.0
+        self._tracking_violated = False
         self._failure = None
+
+    def worst_step_reward(self) -> float:
+        """A lower bound on a stable step's reward: v0's, and the ``tracking`` penalty."""
+        return super().worst_step_reward() - self.reward_weights["tracking"]
 
     def _reset_variant(self, rng: np.random.Generator, options: Mapping[str, Any]) -> None:
         self._disturbance_amplitude = float(rng.uniform(*self.disturbance_range))
@@ -190,7 +201,7 @@ class UnitMassV1Env(UnitMassEnv):
         if self._touched or force > 0.0:
             self._touched = True
             return 0.0
-        self._tracking_error_max = max(self._tracking_error_max, abs(tracking_error))
+        self._tracking_error_step = max(self._tracking_error_step, abs(tracking_error))
         return float(
             disturbance_force(
                 self._disturbance_amplitude, self._disturbance_phase, self.disturbance_freq, self.disturbance_ramp, time
@@ -198,11 +209,13 @@ class UnitMassV1Env(UnitMassEnv):
         )
 
     def _failure_terms(self, terms: dict[str, float], over_limit: bool, unstable: bool) -> bool:
-        if self._failure is None and not unstable:
-            if self._tracking_error_max > self.tracking_tolerance:
-                self._failure = "tracking"
-            elif over_limit and self.terminate_on_force_limit:
-                self._failure = "force_limit"
+        violated = self._tracking_error_step > self.tracking_tolerance and not unstable
+        self._tracking_error_max = max(self._tracking_error_max, self._tracking_error_step)
+        self._tracking_error_step = 0.0
+        self._tracking_violated = self._tracking_violated or violated
+        terms["tracking"] = -self.reward_weights["tracking"] if violated else 0.0
+        if self._failure is None and not unstable and over_limit and self.terminate_on_force_limit:
+            self._failure = "force_limit"
         failed = self._failure is not None and not unstable
         terms["failed"] = 0.0
         if failed:  # the step pays the worst stable rate for itself and each step it cuts off
@@ -218,8 +231,9 @@ class UnitMassV1Env(UnitMassEnv):
                 "vibration_amplitude": self._vibration_amplitude,
                 "touched": self._touched,
                 "tracking_error_max": self._tracking_error_max,
+                "tracking_violated": self._tracking_violated,
                 "failure": self._failure,
-                "is_success": info["is_success"] and self._failure is None,
+                "is_success": info["is_success"] and self._failure is None and not self._tracking_violated,
             }
         )
         return info

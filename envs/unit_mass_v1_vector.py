@@ -6,7 +6,7 @@ batching, autoreset and bad-input rules, with each body a
 :class:`~impedance_gym.envs.unit_mass_v1.UnitMassV1Env` bit for bit (the same draws in the same order, the
 same :func:`~impedance_gym.envs.unit_mass_v1.wall_motion` and
 :func:`~impedance_gym.envs.unit_mass_v1.disturbance_force`; ``tests/test_unit_mass_v1.py`` checks it).
-Its info adds v1's ``touched``, ``tracking_error_max``, ``disturbance_amplitude`` and
+Its info adds v1's ``touched``, ``tracking_error_max``, ``tracking_violated``, ``disturbance_amplitude`` and
 ``vibration_amplitude``, and ``task_failed`` (a bool per body: the single env's ``failure`` is not None).
 """
 
@@ -30,7 +30,9 @@ class UnitMassV1VectorEnv(UnitMassVectorEnv):
         for key in ("disturbance_amplitude", "disturbance_phase", "vibration_amplitude", "vibration_phase"):
             row[key] = np.zeros(1)
         row["tracking_error_max"] = np.zeros(1)
+        row["tracking_error_step"] = np.zeros(1)
         row["touched"] = np.zeros(1, dtype=bool)
+        row["tracking_violated"] = np.zeros(1, dtype=bool)
         row["task_failed"] = np.zeros(1, dtype=bool)
         return row
 
@@ -58,8 +60,8 @@ class UnitMassV1VectorEnv(UnitMassVectorEnv):
         s, env = self._state, self.template
         touched = s["touched"] | (live & (force > 0.0))
         free = live & ~touched
-        s["tracking_error_max"] = np.where(
-            free, np.maximum(s["tracking_error_max"], np.abs(tracking_error)), s["tracking_error_max"]
+        s["tracking_error_step"] = np.where(
+            free, np.maximum(s["tracking_error_step"], np.abs(tracking_error)), s["tracking_error_step"]
         )
         s["touched"] = touched
         push = disturbance_force(
@@ -67,14 +69,29 @@ class UnitMassV1VectorEnv(UnitMassVectorEnv):
         )
         return np.where(touched, 0.0, push)
 
-    def _variant_failure(self, over_limit: np.ndarray, unstable: np.ndarray) -> np.ndarray:
+    def _variant_terms(
+        self,
+        terms: dict[str, np.ndarray],
+        reward: np.ndarray,
+        over_limit: np.ndarray,
+        unstable: np.ndarray,
+        remaining: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
         s, env = self._state, self.template
-        tracking = s["tracking_error_max"] > env.tracking_tolerance
-        limit = over_limit & env.terminate_on_force_limit
-        s["task_failed"] = s["task_failed"] | ((tracking | limit) & ~unstable)
-        return s["task_failed"] & ~unstable
+        violated = (s["tracking_error_step"] > env.tracking_tolerance) & ~unstable
+        s["tracking_error_max"] = np.maximum(s["tracking_error_max"], s["tracking_error_step"])
+        s["tracking_error_step"] = np.zeros(self.num_envs)
+        s["tracking_violated"] = s["tracking_violated"] | violated
+        terms["tracking"] = np.where(violated, -env.reward_weights["tracking"], 0.0)
+        reward = reward + terms["tracking"]
+        s["task_failed"] = s["task_failed"] | (over_limit & env.terminate_on_force_limit & ~unstable)
+        failed = s["task_failed"] & ~unstable
+        # the worst stable rate for the step and each one it cuts off, as the single env's failed term
+        terms["failed"] = np.where(failed, env.worst_step_reward() * remaining - reward, 0.0)
+        return reward + terms["failed"], failed
 
     def _variant_infos(self) -> dict[str, np.ndarray]:
         s = self._state
-        keys = ("touched", "tracking_error_max", "disturbance_amplitude", "vibration_amplitude", "task_failed")
-        return {key: s[key].copy() for key in keys} | {"is_success": s["held"] & ~s["failed"] & ~s["task_failed"]}
+        keys = ("touched", "tracking_error_max", "tracking_violated", "disturbance_amplitude", "vibration_amplitude")
+        success = s["held"] & ~s["failed"] & ~s["task_failed"] & ~s["tracking_violated"]
+        return {key: s[key].copy() for key in keys} | {"task_failed": s["task_failed"].copy(), "is_success": success}

@@ -60,9 +60,7 @@ def test_a_zero_residual_is_the_baseline_and_inserts(pair):
     assert success
 
 
-@pytest.mark.parametrize(
-    ("bad", "message"), [(np.full(17, 0.0), "shape"), (np.r_[np.nan, np.zeros(17)], "finite")]
-)
+@pytest.mark.parametrize(("bad", "message"), [(np.full(17, 0.0), "shape"), (np.r_[np.nan, np.zeros(17)], "finite")])
 def test_a_rejected_action_changes_nothing_not_even_the_baseline(pair, bad, message):
     wrapped, _ = pair
     actions = residual_actions(wrapped, seed=4)

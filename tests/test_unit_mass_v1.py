@@ -78,17 +78,18 @@ def test_the_disturbance_ends_at_the_first_touch():
     assert touched and info["is_success"]
 
 
-def test_a_tracking_failure_ends_the_episode_and_pays_the_worst_stable_rate_for_what_it_cuts_off():
+def test_a_tracking_violation_costs_the_penalty_on_each_violating_step_and_loses_success():
     env = gym.make(ENV_ID, gains="fixed", fixed_gains={"K": 50.0, "damping_ratio": 0.5})
     env.reset(seed=0, options={"disturbance_amplitude": 4.0})
-    unwrapped = env.unwrapped
-    terminated, step = False, 0
-    while not terminated:
-        _, reward, terminated, _, info = env.step(np.zeros(1))
-        step += 1
-    assert info["failure"] == "tracking" and info["tracking_error_max"] > 0.001 and not info["is_success"]
-    assert reward == pytest.approx(unwrapped.worst_step_reward() * (60 - step + 1), rel=1e-12)
-    assert reward == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward/")), rel=1e-12)
+    violations, truncated = 0, False
+    while not truncated:  # the goal held far from the wall: free motion for the whole episode
+        _, reward, terminated, truncated, info = env.step(np.zeros(1))
+        assert not terminated
+        violations += info["reward/tracking"] == -5.0
+        assert reward == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward/")), rel=1e-12)
+    # |Z| = 881 N/m: 4 N / |Z| = 4.5 mm once the 0.3 s ramp is past
+    assert violations >= 70 and info["tracking_violated"] and info["tracking_error_max"] > 0.004
+    assert info["failure"] is None and not info["is_success"]
 
 
 def test_the_force_limit_is_a_failure_that_never_pays_better_than_going_on():
@@ -100,12 +101,14 @@ def test_the_force_limit_is_a_failure_that_never_pays_better_than_going_on():
         total += reward
         step += 1
     assert info["failure"] == "force_limit" and info["peak_contact_force"] > 25.0
-    assert reward == pytest.approx(env.unwrapped.worst_step_reward() * (60 - step + 1), rel=1e-12)
-    assert total < env.unwrapped.worst_step_reward() * 40  # no better than 40 of 60 steps at the worst stable rate
+    horizon = env.unwrapped.episode_steps  # 80, as registered
+    assert reward == pytest.approx(env.unwrapped.worst_step_reward() * (horizon - step + 1), rel=1e-12)
+    assert total < env.unwrapped.worst_step_reward() * (horizon - 10)  # as bad as the worst stable rate throughout
 
 
 def test_a_seed_draws_v0s_surface_then_the_vibrations():
-    v0, v1 = gym.make("impedance_gym/UnitMass-v0"), gym.make(ENV_ID)
+    v0 = gym.make("impedance_gym/UnitMass-v0", surface_range=(0.28, 0.32))  # v1's default range
+    v1 = gym.make(ENV_ID)
     for seed in range(5):
         _, info0 = v0.reset(seed=seed)
         _, info1 = v1.reset(seed=seed)
@@ -139,6 +142,7 @@ def test_unknown_reset_options_raise_and_name_the_valid_ones():
 
 
 def run(env: gym.Env, policy, episodes: int, **options) -> tuple[float, collections.Counter]:
+    """Success rate and a count of how episodes went wrong (``tracking``, ``force_limit`` or None)."""
     successes, failures = [], collections.Counter()
     for seed in range(episodes):
         obs, _ = env.reset(seed=1000 + seed, options=options or None)
@@ -148,7 +152,7 @@ def run(env: gym.Env, policy, episodes: int, **options) -> tuple[float, collecti
             if terminated or truncated:
                 break
         successes.append(info["is_success"])
-        failures[info["failure"]] += 1
+        failures["tracking" if info["tracking_violated"] else info["failure"]] += 1
     return float(np.mean(successes)), failures
 
 
@@ -201,10 +205,11 @@ def test_body_i_of_the_vector_env_is_a_single_env_seeded_seed_plus_i_bit_for_bit
             got = (obs[i], reward[i], terminated[i], truncated[i])
             assert np.array_equal(got[0], expected[0]) and got[1:] == expected[1:], (i, got, expected)
             if single_info is not None:
-                for key in ("touched", "tracking_error_max", "is_success"):
+                for key in ("touched", "tracking_error_max", "tracking_violated", "is_success"):
                     assert info[key][i] == single_info[key], key
                 assert info["task_failed"][i] == (single_info["failure"] is not None)
                 if single_term or single_trunc:
                     ends[single_info["failure"] if single_term else "time limit"] += 1
+                    ends["tracking"] += single_info["tracking_violated"]
             pending[i] = bool(terminated[i] or truncated[i])
     assert sum(ends.values()) >= n and (ends["tracking"] or ends["force_limit"])
