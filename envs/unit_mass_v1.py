@@ -3,22 +3,23 @@
 ## Description
 
 UnitMass-v0's body, law, wall and uncertain surface (:mod:`impedance_gym.envs.unit_mass_v0`;
-every v0 argument, the action and the observation are the same), with two
-15 Hz vibrations, above the 10 Hz Nyquist rate of the 20 Hz policy, and
-drawn per episode:
+the action and the observation are v0's), 0.3 m away instead of 0.1 m, with two
+15 Hz vibrations, above the 10 Hz Nyquist rate of the 20 Hz policy, drawn per episode:
 
 * **in free motion, a disturbance force** ``A sin(2 pi f_d t + phi_d)`` pushes
   the body until its first contact with the wall (A ~ U(``disturbance_amplitude``),
-  1–4 N). The force is measured, like any external force, so the closed loop stays
-  the designed ``M* e'' + B* e' + K* e = tau_ext`` with ``e = q* - q``: the
-  tracking error is ``A / |Z(w)|``, ``Z(w) = K* - M* w^2 + i B* w``, whatever
-  the virtual trajectory (it does not enter the error's dynamics). Until the
-  first contact the body must stay within ``tracking_tolerance`` (1 mm) of q*
-  (a tight guide): a larger ``|q* - q|`` at any physics step is a failure.
-  This needs ``|Z| >= A / 1 mm``, 1000–4000 N/m: stiff, or heavily damped.
+  1–4 N; faded in over the first 0.3 s). The force is measured, like any external
+  force, so the closed loop stays the designed ``M* e'' + B* e' + K* e = tau_ext``
+  with ``e = q* - q``: the tracking error is ``A / |Z(w)|``,
+  ``Z(w) = K* - M* w^2 + i B* w``, whatever the virtual trajectory (it does not
+  enter the error's dynamics). Until the first contact the body must stay within
+  ``tracking_tolerance`` (1 mm) of q* (a tight guide): each step with a larger
+  ``|q* - q|`` costs ``tracking_penalty`` and the episode cannot succeed. This needs
+  ``|Z| >= A / 1 mm``, 1000–4000 N/m: stiff, or heavily damped. At the largest goal
+  increment the approach takes at least 0.7 s, so it cannot be raced inside the fade-in.
 * **in contact, the surface vibrates**: the wall stands at
   ``s + a sin(2 pi f_v t + phi_v)`` (a ~ U(``vibration_amplitude``), 0.5–1.5 mm).
-  Pressed on it, the body's force ripples by about ``a |Z| |Z_w| / |Z + Z_w|``
+  Pressed on it, the body's force ripples by ``a |Z| |Z_w| / |Z + Z_w|``
   (``Z_w`` the wall's impedance, ``1e4 + 94 i`` N/m), and a goal planned from
   where the body touched is off by up to ``K* a``; both must stay within the
   band's 2 N half width for the 0.5 s hold: soft and lightly damped.
@@ -33,54 +34,74 @@ bounds meets both: free motion needs ``|Z| >= 1000`` (A = 1 N) to 4000 N/m
 (4 N), contact about ``0.93 a |Z| + K* a <= 2 N``, i.e. ``|Z| <= 1300`` to
 2150 N/m. The two-phase schedule 3000 N/m at zeta 2 (|Z| = 6860 N/m) until
 contact, then 300 N/m at zeta 0.5 (|Z| = 783 N/m) meets both for every draw.
-Over the draws, these formulas give the best fixed gains (about 250 N/m,
-zeta 2) 13 % success, and the schedule 100 % (the module's tests check the
-formulas against the simulation).
+The tests hold the simulation to both formulas within 8 %.
 
 The scripted baseline (:class:`~impedance_gym.policies.scripted.UnitMassGuardedPress`)
-is a guarded move that does not depend on the gains for its contact: full speed to
-2.5 standard deviations of the estimate's error before the estimate, then 5 cm/s until
-the force reading exceeds 0.5 N, then the goal ``F / K*`` (10 N at the stiffness in force)
-past where it touched.
+is a guarded move whose contact does not depend on the gains: full speed to 2.5
+standard deviations of the estimate's error before the estimate, then 5 cm/s until
+the force reading exceeds 0.5 N, then the goal ``10 N (1/K* + 1/k_wall)`` past where
+it touched. Without the two vibrations it succeeds at every fixed K* tried
+(200–3000 N/m, tested), so the gap below is the vibrations', not the script's.
 
 ## Rewards
 
-v0's terms, plus ``failed``: 0, except on a step that ends the episode by a
-failure (the tracking tolerance exceeded, or the force limit, which v1 treats
-the same way): it then makes that step's reward ``worst_step_reward() * (T - t
-+ 1)``, as ``diverged`` does, so that a failure never pays better than going on
-(v0's safety stop, paid only its ``over_limit`` penalty, can pay better).
+v0's terms, then:
+
+* ``tracking`` (``tracking_penalty``, 5): -1 on a step with a physics step before the first
+  contact where ``|q* - q| > tracking_tolerance``;
+* ``failed``: 0, except on a step that ends the episode by the force limit: it then makes
+  that step's reward ``worst_step_reward() * (T - t + 1)``, as ``diverged`` does, so that
+  the safety stop never pays better than going on (v0's, paid only its ``over_limit``
+  penalty, can). ``worst_step_reward()`` is v0's minus the tracking penalty.
 
 ## Episode End
 
-v0's, and terminated on a failure (``info["failure"]``: ``"tracking"`` or
-``"force_limit"``; None otherwise). Success is v0's (the force held in the band
-for 0.5 s, never above the limit) and no failure.
+Truncated after 80 steps (4 s); terminated as v0 (the force limit, or divergence), with
+``info["failure"] = "force_limit"`` for the limit (None otherwise). Success is v0's (the
+force held in the band for 0.5 s, never above the limit) and no tracking violation.
 
 ## Info
 
 v0's, plus ``disturbance_amplitude`` (N), ``vibration_amplitude`` (m), ``touched``
 (the wall has pushed on the body, which ends the disturbance), ``tracking_error_max``
-(m, the largest ``|q* - q|`` before the first touch) and ``failure``.
+(m, the largest ``|q* - q|`` before the first touch), ``tracking_violated`` and ``failure``.
 
 ## Arguments
 
-v0's (same defaults), plus:
+v0's (same defaults, except ``surface_range`` (0.28, 0.32) m), plus:
 
 | Parameter             | Default          | Meaning                                              |
 |-----------------------|------------------|------------------------------------------------------|
 | disturbance_amplitude | (1.0, 4.0)       | range of A, N (uniform per episode)                  |
 | disturbance_freq      | 15.0             | Hz                                                   |
+| disturbance_ramp      | 0.3              | fade-in (raised cosine), s                           |
 | vibration_amplitude   | (0.0005, 0.0015) | range of a, m (uniform per episode)                  |
 | vibration_freq        | 15.0             | Hz                                                   |
 | tracking_tolerance    | 0.001            | largest ``|q* - q|`` before the first contact, m    |
+| tracking_penalty      | 5.0              | weight of the ``tracking`` term                      |
 
 ``reset(options=...)`` also accepts ``disturbance_amplitude`` and ``vibration_amplitude`` (pins for
-evaluation). The randomisation draws v0's values first, so a seed gives v0's surface.
+evaluation). The randomisation draws v0's values first, so a seed gives v0's surface draw (at v1's range).
+``gym.make_vec(..., vectorization_mode="vector_entry_point")`` gives the numpy-batched
+:class:`~impedance_gym.envs.unit_mass_v1_vector.UnitMassV1VectorEnv` (bit-identical bodies).
+
+## Oracle (issue 12): a gap
+
+Measured by (44-point grid, K* 10–3000 N/m × zeta 0.5–2; CMA-ES 83 trials, 60 337 env steps;
+n = 50 evaluation episodes, seed 0; 212 s on 2 cores shared with a training run)::
+
+    impedance-gym oracle --env impedance_gym/UnitMass-v1 --episodes 50 --select-episodes 30 \
+        --search-episodes 10 --budget 60000 --top-k 5 --out runs/oracle/unitmass_v1
+
+| configuration | success | time to success (s) | peak force (N) |
+|---|---|---|---|
+| best fixed (K* 448.1 N/m, zeta 2) | 0.04 [0, 0.10] | 2.1 (n=2) | 20.2 [19.8, 20.6] |
+| hand schedule (= optimised: CMA-ES found no better) | **1.00** [1, 1] | 1.94 [1.88, 1.99] | **12.8** [12.1, 13.4] |
+| hand − best fixed (paired) | +0.96 [0.90, 1.00]: **gap** | +0.05 (n=2): no gap | −7.4 [−8.1, −6.7], 37 %: **gap** |
 
 ## Version History
 
-* v1: new (issue 12), beside v0. No vector entry point.
+* v1: new (issue 12), beside v0 (which stays the learning-sanity task and a control).
 """
 
 from __future__ import annotations
