@@ -134,13 +134,20 @@ def test_bad_input_raises_typed_errors_with_exact_messages(monkeypatch):
 CONTACT_TASKS = ("impedance_gym/PegInHole-v0", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0")
 
 
-@pytest.mark.parametrize(("env_id", "algo"), [(UNIT_MASS, "ppo")] + [(task, "ppo") for task in CONTACT_TASKS])
+DEFAULT_PPO = (UNIT_MASS, "impedance_gym/UnitMass-v1", *CONTACT_TASKS, "impedance_gym/PegInHole-v1")
+
+
+@pytest.mark.parametrize(("env_id", "algo"), [(task, "ppo") for task in DEFAULT_PPO])
 def test_each_task_has_one_default_algorithm_and_a_config_without_algo_uses_it(env_id, algo):
     assert default_algo(env_id) == algo
     config = resolve_config(env_id)
     assert config.algo == algo and config.hyperparams_file.endswith(f"{env_id.split('/')[1]}/{algo}.yml")
-    if env_id != UNIT_MASS:  # the robosuite agents learn residually on the scripted baseline
+    if "UnitMass" in env_id:  # the numpy-batched VectorEnv, learning from scratch
+        assert config.run.vec_env == "vector"
+    else:  # the robosuite agents learn residually on the scripted baseline
         assert "impedance_gym.policies.ResidualWrapper" in str(config.hyperparams["env_wrapper"])
+    if env_id.endswith("PegInHole-v1"):  # the zero gain action at the env's fixed gains (issue 13's like start)
+        assert "'gain_origin': 'fixed'" in str(config.hyperparams["env_wrapper"])
 
 
 def _yaml_folder(tmp_path, files):
