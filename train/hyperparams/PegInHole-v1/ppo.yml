@@ -3,7 +3,10 @@
 # zero gain action at the env's fixed gains (gain_origin: fixed; v0: the middle of the bounds, which breaks
 # v1's part within ~50 steps), so a gain-learning agent starts where the fixed-gain agent of the same
 # fixed_gains is, and with fewer evaluations: 10 episodes every 50 000 steps (v0: every 10 000), so that the single-process evaluation
-# costs about 3 % of a 1M-step run rather than 15 % (170-step episodes).
+# costs about 3 % of a 1M-step run rather than 15 % (170-step episodes). Unlike v0's, it stops an update's
+# epochs at target_kl 0.02 and normalises the reward: with v0's settings a 500k-step run on v1 had an
+# approx_kl of 0.14-14 per update (clip fraction 0.6-0.85), its evaluations falling from 30 % success at 50k
+# steps to 0 % at 300k; a broken part pays a step of up to -300 (the worst stable rate for what it cuts off).
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_ppo).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
 default: true
@@ -11,7 +14,7 @@ hyperparams:
   n_timesteps: 1000000
   policy: MlpPolicy
   n_envs: 2
-  normalize: dict(norm_obs=True, norm_reward=False)
+  normalize: dict(norm_obs=True, norm_reward=True)
   env_wrapper:
     - impedance_gym.policies.ResidualWrapper:
         residual_scale: 0.2
@@ -24,6 +27,7 @@ hyperparams:
   learning_rate: 0.0003
   clip_range: 0.2
   ent_coef: 0.0
+  target_kl: 0.02
   policy_kwargs: dict(log_std_init=-1.5, net_arch=[256, 256])
 run:
   eval_freq: 50000
