@@ -134,6 +134,25 @@ argument                      default  scales the term
 :class:`~impedance_gym.policies.scripted.PegAlignAndDescend` is a reference policy (align over the observed hole,
 then descend under impedance).
 
+## Oracle: no gap (issue 12)
+
+Measured on today's physics (session 5; 9-point grid, lateral x vertical K* in {150, 500, 1500} N/m,
+50 N·m/rad, zeta 1; CMA-ES 30 trials, 12 000 env steps; n = 50 evaluation episodes, seed 0; 265 s)::
+
+    impedance-gym oracle --env impedance_gym/PegInHole-v0 --episodes 50 --select-episodes 10 \
+        --search-episodes 4 --budget 12000 --top-k 3 --out runs/oracle/peg
+
+| configuration | success | peak force (N) | time to success (s) |
+|---|---|---|---|
+| best fixed (K* 150 / 150 / 1500 N/m) | 0.90 [0.80, 0.98] | 218 [188, 250] | 1.59 (n=45) |
+| hand schedule | 0.96 [0.90, 1.00] | 219 [189, 249] | 1.79 (n=48) |
+| optimised schedule (trial 25; best schedule) | 0.94 [0.86, 1.00] | 295 [202, 415] | 1.61 (n=47) |
+| optimised - best fixed (paired) | +0.04 [0, 0.10], 4 %: no gap | +77 [-10, 182]: no gap | +0.02: no gap |
+
+With the best fixed gains at 0.90 a 20 % gap on success is out of reach (1.00 would be +11 %), and the
+peak force is set by the impacts of robosuite's armature (see PegInHole-v1's spec), not by the gains.
+PegInHole-v1 is the version with a gap.
+
 ## Version history
 * v0: initial release. Revised in place (nothing depended on it yet, issue 10):
   the virtual target's fixed offset bound became the spring-wrench bound
