@@ -498,11 +498,11 @@ class UnitMassEnv(gym.Env):
     # -- episode length -------------------------------------------------------------------------
     @property
     def episode_steps(self) -> int:
-        """T, the time limit in policy steps: ``episode_steps`` if given, else the registration's 60."""
+        """T, the time limit in policy steps: ``episode_steps`` if given, else the registration's (60 for v0)."""
         return self._episode_steps or registered_episode_steps(type(self))
 
     def set_episode_steps(self, steps: int | None) -> None:
-        """Set :attr:`episode_steps` (None: the registration's 60)."""
+        """Set :attr:`episode_steps` (None: the registration's)."""
         if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1):
             raise ValueError(f"episode steps must be a positive integer or None, got {steps!r}")
         self._episode_steps = None if steps is None else int(steps)
