@@ -141,6 +141,26 @@ limit on an axis.
 Any single-arm robosuite robot can be used. The task is tuned and tested on
 the Panda.
 
+## Oracle (issue 12): a gap on success, weakly selected
+
+Measured on today's physics (session 5; 9-point grid, lateral x vertical K* in {150, 500, 1500} N/m,
+50 N·m/rad, zeta 1; CMA-ES 15 trials, 6 000 env steps; n = 50 evaluation episodes, seed 0; 741 s on 2
+cores shared with a training run)::
+
+    impedance-gym oracle --env impedance_gym/Wipe-v0 --episodes 50 --select-episodes 4 \
+        --search-episodes 2 --budget 6000 --top-k 2 --out runs/oracle/wipe
+
+| configuration | success | force RMSE (N) | peak force (N) |
+|---|---|---|---|
+| best fixed (K* 1500 / 1500 / 150 N/m) | 0.60 [0.46, 0.74] | 16.3 [11.6, 21.2] | 147 [116, 183] |
+| hand schedule | 0.64 [0.50, 0.78] | 10.2 [7.4, 13.4] | 109 [88, 133] |
+| optimised schedule (trial 1; best schedule) | 0.84 [0.74, 0.94] | 11.6 [7.8, 16.5] | 116 [96, 137] |
+| optimised - best fixed (paired) | +0.24 [0.12, 0.38], 40 %: gap | -4.6 [-9.5, 0.0]: no gap | -31 [-69, 3]: no gap |
+
+Read it as preliminary: the fixed gains were chosen on 4 selection episodes, where several grid points
+tied at success 1.0 (broken by return); the chosen one reached 0.60 on the evaluation episodes. A
+finer selection could well find fixed gains that close the gap; Wipe-v1 is the version built for one.
+
 ## Version history
 * v0: initial release. Revised in place (nothing depended on it yet, issue 10):
   the virtual target's fixed offset bound became the spring-wrench bound
