@@ -12,6 +12,7 @@ from impedance_gym.envs.observation_layout import ObservationLayout
 from impedance_gym.envs.robosuite_env import WRENCH_SCALE
 
 UNIT_MASS = "impedance_gym/UnitMass-v0"
+UNIT_MASS_IDS = (UNIT_MASS, "impedance_gym/UnitMass-v1")  # one numpy body: no robot, space or model
 ARM_BASE = ("position", "orientation", "linear_velocity", "angular_velocity", "wrench", "target_offset",
             "joint_position", "joint_velocity", "gains", "task")  # fmt: skip
 WIPE_ENTRIES = {"table_offset": 3, "normal_force_error": 1, "nearest_marker": 3, "marker_centroid": 3,
@@ -41,7 +42,7 @@ def tiles(layout: ObservationLayout, size: int) -> bool:
 
 @pytest.mark.parametrize(("env_id", "gains", "space"), CASES)
 def test_the_named_slices_tile_the_observation_and_name_what_they_say(env_id, gains, space):
-    kwargs = {} if env_id == UNIT_MASS else {"space": space}
+    kwargs = {} if env_id in UNIT_MASS_IDS else {"space": space}
     env = gym.make(env_id, gains=gains, **kwargs)
     try:
         obs, info = env.reset(seed=0)
@@ -51,7 +52,7 @@ def test_the_named_slices_tile_the_observation_and_name_what_they_say(env_id, ga
         assert layout.size == obs.shape[0] == env.observation_space.shape[0]
         assert tiles(layout, obs.shape[0])
         parts = layout.split(obs)
-        if env_id == UNIT_MASS:
+        if env_id in UNIT_MASS_IDS:
             assert parts["position"][0] == np.float32(info["q"][0])
             assert parts["surface_estimate"][0] == np.float32(base.state["surface_estimate"])
             return

@@ -35,6 +35,7 @@ from impedance_gym.eval.physics_check import (
 ALL_IDS = [row.id for row in ENVIRONMENTS]
 REACH = "impedance_gym/Reach-v0"
 UNIT_MASS = "impedance_gym/UnitMass-v0"
+UNIT_MASS_IDS = (UNIT_MASS, "impedance_gym/UnitMass-v1")  # one numpy body: no robot, space or model
 STATIC_TOL, DYNAMIC_TOL, MODEL_TOL = 0.03, 0.10, 1e-4
 
 
@@ -150,7 +151,7 @@ def _law_torque(arm, dynamics):
 def test_model_sources_give_the_same_torque(env_id, gains):
     """At the same state (each of a seeded rollout's first steps), and over the first steps of the same seeded
     rollout run once with each source. On main robosuite's air drag made them differ by up to 8 %."""
-    if env_id == UNIT_MASS:  # one exact model by construction: there is no source to choose
+    if env_id in UNIT_MASS_IDS:  # one exact model by construction: there is no source to choose
         with pytest.raises(TypeError, match="unexpected keyword"):
             gym.make(env_id, model="pinocchio")
         return
@@ -187,7 +188,8 @@ def test_the_inertia_action_moves_the_contact_inertia_by_at_least_two(env_id):
 
 
 # -- 4. one definition of each measured thing --------------------------------------------------------------
-FORCE_LIMITS = {UNIT_MASS: 25.0, REACH: None, "impedance_gym/Door-v0": 50.0, "impedance_gym/Wipe-v0": 40.0,
+FORCE_LIMITS = {UNIT_MASS: 25.0, "impedance_gym/UnitMass-v1": 25.0, REACH: None, "impedance_gym/Door-v0": 50.0,
+                "impedance_gym/Wipe-v0": 40.0,
                 "impedance_gym/Wipe-v1": 70.0, "impedance_gym/PegInHole-v0": 40.0,
                 "impedance_gym/PegInHole-v1": 60.0}  # fmt: skip
 
@@ -201,7 +203,7 @@ def test_every_task_reports_its_force_limit_and_the_per_physics_step_peak_force(
     push = 15.0
     env.unwrapped.set_external_wrench(np.array([push, 0.0, 0.0, 0.0, 0.0, 0.0]))
     *_, info = env.step(np.zeros(env.action_space.shape))
-    if env_id == UNIT_MASS:  # the push is no contact force there; the wall is far: zero
+    if env_id in UNIT_MASS_IDS:  # the push is no contact force there; the wall is far: zero
         assert info["peak_contact_force"] == info["contact_force_max"] == 0.0
     else:  # the push is part of the true external force on the tool at every physics step
         assert info["peak_contact_force"] == pytest.approx(push, rel=1e-6)
@@ -242,8 +244,8 @@ def time_fraction(env, obs):
 @pytest.mark.parametrize("env_id", ALL_IDS)
 def test_the_episode_length_follows_max_episode_steps(env_id):
     steps = 12
-    # UnitMass-v0 has a vector entry point, so no registered wrapper can tell it the limit: it takes episode_steps
-    extra = {"episode_steps": steps} if env_id == "impedance_gym/UnitMass-v0" else {}
+    # UnitMass-v0 and -v1 have a vector entry point, so no registered wrapper can tell them the limit: episode_steps
+    extra = {"episode_steps": steps} if env_id in UNIT_MASS_IDS else {}
     if env_id == "impedance_gym/Wipe-v1":  # its fragile table would end the episode on the push's first step
         extra = {"force_limit": 1e30}
     env = gym.make(env_id, max_episode_steps=steps, **extra)
@@ -312,14 +314,14 @@ def test_diverging_never_pays_better_than_going_on(env_id):
     continued stably (random actions) always earns at least as much; and no stable step earns less than the
     bound (on main a diverged step paid 0, better than any Reach step)."""
     steps, prefix = 20, 3
-    extra = {"episode_steps": steps} if env_id == "impedance_gym/UnitMass-v0" else {}
+    extra = {"episode_steps": steps} if env_id in UNIT_MASS_IDS else {}
     if env_id in ("impedance_gym/Wipe-v1", "impedance_gym/PegInHole-v1"):  # a fragile part ends the episode on
         extra = {"force_limit": 1000.0}  # the push's first step, or breaks in the random stable continuation
     env = gym.make(env_id, max_episode_steps=steps, **extra)
     base = env.unwrapped
     worst = base.worst_step_reward()
     env.reset(seed=0)
-    if env_id == UNIT_MASS:  # 1e9 N is "huge" for the arms; the body diverges under K* = 1e9 N/m instead
+    if env_id in UNIT_MASS_IDS:  # 1e9 N is "huge" for the arms; the body diverges under K* = 1e9 N/m instead
         env = gym.make(env_id, max_episode_steps=steps, episode_steps=steps, gains="variable_k",
                        gain_bounds={"K": (10.0, 1e9)})  # fmt: skip
         base = env.unwrapped
@@ -344,12 +346,12 @@ def test_diverging_never_pays_better_than_going_on(env_id):
     assert "reward/diverged" in info and terms == pytest.approx(rewards[-1], rel=1e-12)
     diverged_return = sum(rewards)
     # The same prefix, then stable steps to the end.
-    env.reset(seed=0, options={"surface_position": 5.0} if env_id == UNIT_MASS else None)
+    env.reset(seed=0, options={"surface_position": 5.0} if env_id in UNIT_MASS_IDS else None)
     rng = np.random.default_rng(0)
     stable = []
     for _ in range(steps):
         action = rng.uniform(-1, 1, env.action_space.shape)
-        if env_id == UNIT_MASS:
+        if env_id in UNIT_MASS_IDS:
             action[1] = -1.0  # the soft end of its 1e9 K* range
         _, reward, terminated, truncated, info = env.step(action)
         assert not info["sim_unstable"]
