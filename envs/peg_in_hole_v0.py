@@ -149,7 +149,10 @@ Measured on today's physics (session 5; 9-point grid, lateral x vertical K* in {
 | optimised schedule (trial 25; best schedule) | 0.94 [0.86, 1.00] | 295 [202, 415] | 1.61 (n=47) |
 | optimised - best fixed (paired) | +0.04 [0, 0.10], 4 %: no gap | +77 [-10, 182]: no gap | +0.02: no gap |
 
-With the best fixed gains at 0.90 a 20 % gap on success is out of reach (1.00 would be +11 %), and the
+Levers it has (issue 12): axes needing different stiffness (laterally compliant for the chamfer,
+vertically stiff to push) and uncertain contact (the hole-position noise); neither makes a single fixed
+gain lose, since per-axis fixed gains serve both phases. With the best fixed gains at 0.90 a 20 % gap on
+success is out of reach (1.00 would be +11 %), and the
 peak force is set by the impacts of robosuite's armature (see PegInHole-v1's spec), not by the gains.
 PegInHole-v1 is the version with a gap.
 

@@ -157,7 +157,10 @@ cores shared with a training run)::
 | optimised schedule (trial 1; best schedule) | 0.84 [0.74, 0.94] | 11.6 [7.8, 16.5] | 116 [96, 137] |
 | optimised - best fixed (paired) | +0.24 [0.12, 0.38], 40 %: gap | -4.6 [-9.5, 0.0]: no gap | -31 [-69, 3]: no gap |
 
-Read it as preliminary: the fixed gains were chosen on 4 selection episodes, where several grid points
+Levers it has (issue 12): uncertain contact (the table height, ±2 cm), a hard force limit (40 N) and
+axes needing different stiffness (normal against tangential); the trade-off does not change within the
+episode by design (one long contact). Read the table as preliminary: the fixed gains were chosen on 4
+selection episodes, where several grid points
 tied at success 1.0 (broken by return); the chosen one reached 0.60 on the evaluation episodes. A
 finer selection could well find fixed gains that close the gap; Wipe-v1 is the version built for one.
 
