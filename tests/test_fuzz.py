@@ -40,6 +40,7 @@ import impedance_gym  # noqa: F401  (registers the ids)
 from impedance_gym.envs import ENVIRONMENTS
 
 UNIT_MASS = "impedance_gym/UnitMass-v0"
+UNIT_MASS_IDS = (UNIT_MASS, "impedance_gym/UnitMass-v1")  # one numpy body (no arm)
 ENV_IDS = [row.id for row in ENVIRONMENTS]
 CASES: list[tuple[str, tuple[tuple[str, str], ...]]] = [
     *((env_id, ()) for env_id in ENV_IDS),  # each env as registered (Cartesian, variable_kd)
@@ -52,13 +53,13 @@ CASES: list[tuple[str, tuple[tuple[str, str], ...]]] = [
 ACTION_NOT_FINITE = "action must be finite, got NaN or inf"
 WRENCH_NOT_FINITE = "wrench must be finite, got NaN or inf"
 WRENCH_NOT_ALONG_X = "wrench must act along x only (the body moves along x), got non-zero entries 1..5"
-HUGE_WRENCH = {UNIT_MASS: 100.0}
+HUGE_WRENCH = dict.fromkeys(UNIT_MASS_IDS, 100.0)
 ROBOSUITE_HUGE_WRENCH = 1e3
 """A force (N) or torque (N·m) above this may make the simulation diverge; below it nothing may. (UnitMass calls
 a position beyond 100 m diverged: 1 kN moves it that far at its softest 10 N/m.)"""
 
 # (max_examples, stateful_step_count): UnitMass steps in ~0.2 ms, the robosuite envs in 10-40 ms.
-BUDGET = {UNIT_MASS: (150, 40)}
+BUDGET = dict.fromkeys(UNIT_MASS_IDS, (150, 40))
 ROBOSUITE_BUDGET = (40, 30)
 
 
@@ -233,7 +234,7 @@ class EnvMachine(RuleBasedStateMachine):
         self.env = cached_env(self.env_id, self.kwargs)
         self.base = self.env.unwrapped
         self.n = int(self.env.action_space.shape[0])
-        self.unit_mass = self.env_id == UNIT_MASS
+        self.unit_mass = self.env_id in UNIT_MASS_IDS
         self.done = True
         self.diverged = False  # the last step reported sim_unstable and no reset followed
         self.huge_wrench = False  # a wrench above HUGE_WRENCH acted in this episode
