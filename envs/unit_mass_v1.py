@@ -116,10 +116,6 @@ from ..control.exceptions import InvalidTaskArgumentError
 from .task_terms import interval, non_negative, positive, reward_weights
 from .unit_mass_v0 import UnitMassEnv
 
-FAILURES = ("force_limit",)
-"""The values of ``info["failure"]`` other than None."""
-
-
 Values = float | np.ndarray
 """A float for one body, an (N,) array for the batched env."""
 
