@@ -106,7 +106,6 @@ n = 50 evaluation episodes, seed 0; 212 s on 2 cores shared with a training run)
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -138,6 +137,21 @@ def disturbance_force(amplitude: Values, phase: Values, freq: float, ramp: float
     return envelope * amplitude * np.sin(2.0 * np.pi * freq * time + phase)
 
 
+EPISODE_DRAWS = ("disturbance_amplitude", "disturbance_phase", "vibration_amplitude", "vibration_phase")
+"""What :func:`draw_episode` draws, in its order."""
+
+
+def draw_episode(rng: np.random.Generator, env: UnitMassV1Env) -> tuple[float, float, float, float]:
+    """One episode's :data:`EPISODE_DRAWS` from ``rng`` (after v0's draws): the single env's and each body's of
+    the batched env, so that both consume a generator alike."""
+    return (
+        float(rng.uniform(*env.disturbance_range)),
+        float(rng.uniform(0.0, 2.0 * np.pi)),
+        float(rng.uniform(*env.vibration_range)),
+        float(rng.uniform(0.0, 2.0 * np.pi)),
+    )
+
+
 class UnitMassV1Env(UnitMassEnv):
     """UnitMass-v0 with a free-motion disturbance and a vibrating surface (see the module docstring)."""
 
@@ -167,12 +181,7 @@ class UnitMassV1Env(UnitMassEnv):
         self._disturbance_amplitude = 0.0
         self._disturbance_phase = 0.0
         self._vibration_amplitude = 0.0
-        self._vibration_phase = 0.0
-        self._touched = False
-        self._tracking_error_max = 0.0
-        self._tracking_error_step = 0.0
-        self._tracking_violated = False
-        self._failure: str | None = None
+        self._vibration_phase = 0.0  # the wall's draws, read by v0's first _set_initial_state (which sets the rest)
         super().__init__(surface_range=surface_range, **kwargs)
         self.reward_weights.update(reward_weights(tracking=("tracking_penalty", tracking_penalty)))
         if self.vibration_range[1] >= self.surface_range[0]:
@@ -195,10 +204,12 @@ class UnitMassV1Env(UnitMassEnv):
         return super().worst_step_reward() - self.reward_weights["tracking"]
 
     def _reset_variant(self, rng: np.random.Generator, options: Mapping[str, Any]) -> None:
-        self._disturbance_amplitude = float(rng.uniform(*self.disturbance_range))
-        self._disturbance_phase = float(rng.uniform(0.0, 2.0 * math.pi))
-        self._vibration_amplitude = float(rng.uniform(*self.vibration_range))
-        self._vibration_phase = float(rng.uniform(0.0, 2.0 * math.pi))
+        (
+            self._disturbance_amplitude,
+            self._disturbance_phase,
+            self._vibration_amplitude,
+            self._vibration_phase,
+        ) = draw_episode(rng, self)
         if "disturbance_amplitude" in options:
             self._disturbance_amplitude = non_negative("disturbance_amplitude", options["disturbance_amplitude"])
         if "vibration_amplitude" in options:

@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 
 from .unit_mass_v0_vector import UnitMassVectorEnv
-from .unit_mass_v1 import UnitMassV1Env, disturbance_force, wall_motion
+from .unit_mass_v1 import EPISODE_DRAWS, UnitMassV1Env, disturbance_force, draw_episode, wall_motion
 
 
 class UnitMassV1VectorEnv(UnitMassVectorEnv):
@@ -27,7 +27,7 @@ class UnitMassV1VectorEnv(UnitMassVectorEnv):
 
     def _initial_row(self) -> dict[str, np.ndarray]:
         row = super()._initial_row()
-        for key in ("disturbance_amplitude", "disturbance_phase", "vibration_amplitude", "vibration_phase"):
+        for key in EPISODE_DRAWS:
             row[key] = np.zeros(1)
         row["tracking_error_max"] = np.zeros(1)
         row["tracking_error_step"] = np.zeros(1)
@@ -37,19 +37,11 @@ class UnitMassV1VectorEnv(UnitMassVectorEnv):
         return row
 
     def _draw_variant(self, rng: np.random.Generator) -> tuple[float, ...]:
-        env = self.template
-        return (
-            rng.uniform(*env.disturbance_range),
-            rng.uniform(0.0, 2.0 * np.pi),
-            rng.uniform(*env.vibration_range),
-            rng.uniform(0.0, 2.0 * np.pi),
-        )
+        return draw_episode(rng, self.template)
 
     def _reset_variant(self, index: np.ndarray, draws: np.ndarray) -> None:
         s = self._state
-        for column, key in enumerate(
-            ("disturbance_amplitude", "disturbance_phase", "vibration_amplitude", "vibration_phase")
-        ):
+        for column, key in enumerate(EPISODE_DRAWS):
             s[key][index] = draws[:, column]
 
     def _wall(self, time: np.ndarray, surface: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
