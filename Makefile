@@ -1,6 +1,6 @@
 # impedance_gym: set-up, tests and the demonstration.
 #
-#   make demo      build .venv if needed, then evaluate the shipped UnitMass agents against fixed gains (replaces runs/demo/)
+#   make demo      build .venv if needed, then evaluate the shipped UnitMass-v1 agents against fixed gains (replaces runs/demo/)
 #   make report-screenshot   headless-Chromium screenshot of runs/demo/report.html -> runs/demo/report.png
 #   make test      build .venv if needed, then ruff and the fast test tier (under 90 s on 2 cores)
 #   make test-all  the fast tier, then the slow tier (learning tests, long fuzzing, CLI subprocess runs, Ray)
@@ -32,7 +32,7 @@ RAY_STAMP := $(VENV)/.impedance_gym-installed-ray
 
 help:
 	@echo "MUJOCO_GL=$${MUJOCO_GL:-<unset: libOSMesa missing, see make system-deps>}"
-	@echo "make demo         shipped UnitMass agents against fixed gains -> runs/demo/report.html (replaces runs/demo)"
+	@echo "make demo         shipped UnitMass-v1 agents against fixed gains -> runs/demo/report.html (replaces runs/demo)"
 	@echo "make report-screenshot  runs/demo/report.html in headless Chromium -> runs/demo/report.png"
 	@echo "make test         ruff check + the fast test tier, pytest -n $(PYTEST_WORKERS) -m 'not slow' (creates .venv first)"
 	@echo "make test-all     make test, then the slow tier (make test-slow: learning, fuzzing, CLI runs, Ray launcher)"

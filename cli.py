@@ -419,7 +419,7 @@ def _add_robustness_arguments(evaluation: argparse.ArgumentParser) -> None:
 
 DEMO_EPISODES = 60
 """Default of ``demo --episodes`` (the same as impedance_gym.eval.demo.DEMO_EPISODES; a test checks it)."""
-DEMO_ENV = "impedance_gym/UnitMass-v0"
+DEMO_ENV = "impedance_gym/UnitMass-v1"
 """Default of ``demo --env`` (the same as impedance_gym.eval.demo.DEMO_ENV; a test checks it). Kept here so that
 ``--help`` does not import robosuite."""
 

@@ -4,10 +4,11 @@ Three configurations, one per family, and many episodes of each (rather than
 many configurations and few episodes: with 4 episodes per configuration no
 difference can be significant):
 
-* the best shipped agent that learns its gains (highest ``mean_reward`` of its
-  best snapshot in training's own evaluation, ``agent.json``; none of the
-  demo's evaluation episodes is used to pick it);
-* the best shipped fixed-gain agent, picked the same way;
+* the best shipped agent that learns its gains (highest ``mean_reward`` in
+  training's own evaluation, ``agent.json``; none of the demo's evaluation
+  episodes is used to pick it), among those with a fixed-gain agent of the
+  same algorithm and budget;
+* the best fixed-gain agent of that budget, picked the same way;
 * the scripted baseline at the fixed stiffness ``level`` (default ``medium``,
   the env's default fixed K*).
 
@@ -31,12 +32,12 @@ from ..policies.artifacts import pretrained_root
 from ..policies.rollout import EpisodeRecord
 from .compare import AgentConfiguration, Configuration, ScriptedConfiguration, display_path, stiffness_levels
 
-DEMO_ENV = "impedance_gym/UnitMass-v0"
-"""The task whose shipped agents are current: the campaign's (issue 13; ``docs/results.md``). The robosuite
-tasks' shipped SAC agents predate the physics fixes (``--env`` still runs them)."""
+DEMO_ENV = "impedance_gym/UnitMass-v1"
+"""The task where learned gains do best in the campaign (issue 13; ``docs/results.md``): its 2M-step agents beat
+fixed gains on two of three seeds. ``--env`` runs any other task with shipped agents."""
 DEMO_EPISODES = 60
-"""Episodes per seed and configuration: 180 episodes in all, 60 steps each on UnitMass (100 on PegInHole, about
-45 s of rollouts in 2 processes there), so that the whole demo stays under 90 s."""
+"""Episodes per seed and configuration: 180 episodes in all, 80 steps each on UnitMass-v1 (100 on PegInHole-v0,
+about 45 s of rollouts in 2 processes there), so that the whole demo stays under 90 s."""
 DEMO_SEEDS = (0,)
 DEMO_LEVEL = "medium"
 
@@ -60,9 +61,18 @@ def training_score(name: str) -> float:
         return float("-inf")
 
 
+def training_budget(name: str) -> tuple[str, int]:
+    """(algorithm, env steps) the shipped agent was trained with (its ``config.yaml``)."""
+    spec = AgentSpec.read(pretrained_root() / name / "config.yaml")
+    return spec.algo, int(spec.hyperparams.get("n_timesteps", 0))
+
+
 def pick_agents(env_id: str) -> dict[str, str]:
-    """gains family -> the shipped agent with the best training score: ``"learned"`` (any variable gains mode)
-    and ``"fixed"``, each present only if such an agent is shipped.
+    """gains family -> shipped agent: ``"learned"`` (any variable gains mode) and ``"fixed"``.
+
+    The two are a campaign pair: the learned agent with the best training score among those that have a
+    fixed-gain agent of the same algorithm and budget (:func:`training_budget`), and the best-scored
+    fixed-gain agent of that budget. Without such a pair, each family's best-scored agent, where shipped.
 
     Raises:
         NoShippedAgentError: no shipped agent for ``env_id`` (the message lists the shipped ones).
@@ -71,15 +81,18 @@ def pick_agents(env_id: str) -> dict[str, str]:
     if not agents:
         raise NoShippedAgentError(f"no shipped agent was trained on {env_id!r}; shipped: {pretrained()}")
     root = pretrained_root()
+    fixed = {name for name in agents if AgentSpec.read(root / name / "config.yaml").gains == "fixed"}
+    learned = [name for name in agents if name not in fixed]
+    paired = [name for name in learned if any(training_budget(f) == training_budget(name) for f in fixed)]
+    if paired:
+        best = max(paired, key=training_score)
+        budget_mates = [f for f in fixed if training_budget(f) == training_budget(best)]
+        return {"learned": best, "fixed": max(budget_mates, key=training_score)}
     out = {}
-    for family in ("learned", "fixed"):
-        mine = [
-            name
-            for name in agents
-            if (AgentSpec.read(root / name / "config.yaml").gains == "fixed") == (family == "fixed")
-        ]
-        if mine:
-            out[family] = max(mine, key=training_score)
+    if learned:
+        out["learned"] = max(learned, key=training_score)
+    if fixed:
+        out["fixed"] = max(sorted(fixed), key=training_score)
     return out
 
 
