@@ -134,7 +134,7 @@ def test_bad_input_raises_typed_errors_with_exact_messages(monkeypatch):
 CONTACT_TASKS = ("impedance_gym/PegInHole-v0", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0")
 
 
-DEFAULT_PPO = (UNIT_MASS, "impedance_gym/UnitMass-v1", *CONTACT_TASKS, "impedance_gym/PegInHole-v1")
+DEFAULT_PPO = (UNIT_MASS, "impedance_gym/UnitMass-v1", *CONTACT_TASKS, "impedance_gym/PegInHole-v1", "impedance_gym/Wipe-v1")
 
 
 @pytest.mark.parametrize(("env_id", "algo"), [(task, "ppo") for task in DEFAULT_PPO])
@@ -146,8 +146,10 @@ def test_each_task_has_one_default_algorithm_and_a_config_without_algo_uses_it(e
         assert config.run.vec_env == "vector"
     else:  # the robosuite agents learn residually on the scripted baseline
         assert "impedance_gym.policies.ResidualWrapper" in str(config.hyperparams["env_wrapper"])
-    if env_id.endswith("PegInHole-v1"):  # the zero gain action at the env's fixed gains (issue 13's like start)
-        assert "'gain_origin': 'fixed'" in str(config.hyperparams["env_wrapper"])
+    if env_id.endswith("-v1") and "UnitMass" not in env_id:  # the zero gain action at the env's fixed gains
+        assert "'gain_origin': 'fixed'" in str(config.hyperparams["env_wrapper"])  # (issue 13's like start)
+    if env_id.endswith("Wipe-v1"):  # the measured smaller exploration noise on the fragile table
+        assert "log_std_init=-3.0" in config.hyperparams["policy_kwargs"]
 
 
 def _yaml_folder(tmp_path, files):
