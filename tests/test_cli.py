@@ -32,7 +32,6 @@ def test_demo_defaults_match_the_module():
     assert (DEMO_EPISODES, DEMO_ENV) == (MODULE_DEFAULT, MODULE_ENV)
 
 
-
 def test_demo_pairs_the_learned_agent_with_a_fixed_agent_of_its_budget():
     from impedance_gym.eval.demo import pick_agents, training_budget, training_score
 
@@ -42,6 +41,7 @@ def test_demo_pairs_the_learned_agent_with_a_fixed_agent_of_its_budget():
     assert training_budget(picked["learned"]) == training_budget(picked["fixed"]) == ("ppo", 2_000_000)
     assert training_score("unitmass_v1_ppo_fixed_seed2") > training_score(picked["fixed"])
     assert training_budget("unitmass_v1_ppo_fixed_seed2") == ("ppo", 1_000_000)
+
 
 BAD_INPUT = [
     (["demo", "--episodes", "0"], "impedance-gym demo: --episodes must be at least 1, got 0"),

@@ -26,9 +26,6 @@ from impedance_gym.train.run import train
 UNIT_MASS = "impedance_gym/UnitMass-v0"
 
 
-
-
-
 @pytest.fixture(scope="module")
 def unit_mass():
     env = gym.make(UNIT_MASS)

@@ -134,7 +134,13 @@ def test_bad_input_raises_typed_errors_with_exact_messages(monkeypatch):
 CONTACT_TASKS = ("impedance_gym/PegInHole-v0", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0")
 
 
-DEFAULT_PPO = (UNIT_MASS, "impedance_gym/UnitMass-v1", *CONTACT_TASKS, "impedance_gym/PegInHole-v1", "impedance_gym/Wipe-v1")
+DEFAULT_PPO = (
+    UNIT_MASS,
+    "impedance_gym/UnitMass-v1",
+    *CONTACT_TASKS,
+    "impedance_gym/PegInHole-v1",
+    "impedance_gym/Wipe-v1",
+)
 
 
 @pytest.mark.parametrize(("env_id", "algo"), [(task, "ppo") for task in DEFAULT_PPO])
