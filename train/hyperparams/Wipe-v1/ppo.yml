@@ -6,7 +6,9 @@
 # residual action at the oracle's best fixed gains 1500/1500/400 N/m, zeta 1.5): at std 0.22 the fragile table
 # broke in 4 of 4 episodes with variable_kd and 3 of 4 with fixed gains, within 30-166 steps; at 0.08 in 4 of 4
 # (variable_kd) and 0 of 4 (fixed); at 0.05 in 0 of 4 (variable_kd). PegInHole-v1 at std 0.22 broke its part in
-# almost every training episode and learned nothing (docs/results.md).
+# almost every training episode and learned nothing (docs/results.md). The probe was too small: in the 300k-step
+# campaign runs at std 0.05, 42 % (variable_kd) and 35 % (fixed) of the training episodes still broke the table,
+# PPO kept the std at 0.05, and neither side learned (docs/results.md, Wipe-v1). Not yet a good default.
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_ppo).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
 default: true
