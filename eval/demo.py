@@ -61,10 +61,13 @@ def training_score(name: str) -> float:
         return float("-inf")
 
 
+def _budget(spec: AgentSpec) -> tuple[str, int]:
+    return spec.algo, int(spec.hyperparams.get("n_timesteps", 0))
+
+
 def training_budget(name: str) -> tuple[str, int]:
     """(algorithm, env steps) the shipped agent was trained with (its ``config.yaml``)."""
-    spec = AgentSpec.read(pretrained_root() / name / "config.yaml")
-    return spec.algo, int(spec.hyperparams.get("n_timesteps", 0))
+    return _budget(AgentSpec.read(pretrained_root() / name / "config.yaml"))
 
 
 def pick_agents(env_id: str) -> dict[str, str]:
@@ -81,18 +84,20 @@ def pick_agents(env_id: str) -> dict[str, str]:
     if not agents:
         raise NoShippedAgentError(f"no shipped agent was trained on {env_id!r}; shipped: {pretrained()}")
     root = pretrained_root()
-    fixed = {name for name in agents if AgentSpec.read(root / name / "config.yaml").gains == "fixed"}
-    learned = [name for name in agents if name not in fixed]
-    paired = [name for name in learned if any(training_budget(f) == training_budget(name) for f in fixed)]
+    specs = {name: AgentSpec.read(root / name / "config.yaml") for name in agents}  # one read per agent
+    fixed = [name for name in agents if specs[name].gains == "fixed"]  # lists, in name order: ties go to the first
+    learned = [name for name in agents if specs[name].gains != "fixed"]
+    fixed_budgets = {_budget(specs[name]) for name in fixed}
+    paired = [name for name in learned if _budget(specs[name]) in fixed_budgets]
     if paired:
         best = max(paired, key=training_score)
-        budget_mates = [f for f in fixed if training_budget(f) == training_budget(best)]
+        budget_mates = [name for name in fixed if _budget(specs[name]) == _budget(specs[best])]
         return {"learned": best, "fixed": max(budget_mates, key=training_score)}
     out = {}
     if learned:
         out["learned"] = max(learned, key=training_score)
     if fixed:
-        out["fixed"] = max(sorted(fixed), key=training_score)
+        out["fixed"] = max(fixed, key=training_score)
     return out
 
 
