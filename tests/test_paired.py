@@ -33,7 +33,10 @@ def test_the_difference_is_the_mean_of_the_pairs_with_its_ci():
 def test_rows_pair_by_seed_and_episode_not_by_order():
     table = _table({"ref": [0, 1, 0, 1], "other": [1, 1, 0, 1]})
     shuffled = pd.concat([table[table.label == "ref"], table[table.label == "other"].iloc[::-1]])
-    assert paired_differences(shuffled, "ref", reps=200)["diff"].item() == pytest.approx(0.25)
+    out = paired_differences(shuffled, "ref", reps=200)
+    assert out["diff"].item() == pytest.approx(0.25)  # the mean alone is the same under any pairing
+    # paired by (seed, episode) the differences are [1, 0, 0, 0]; by row order they would be [1, -1, 1, 0]
+    assert out["low"].item() == 0 and out["n"].item() == 4
 
 
 def test_bad_input_raises_typed_errors():
