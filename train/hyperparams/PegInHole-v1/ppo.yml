@@ -7,6 +7,11 @@
 # epochs at target_kl 0.02 and normalises the reward: with v0's settings a 500k-step run on v1 had an
 # approx_kl of 0.14-14 per update (clip fraction 0.6-0.85), its evaluations falling from 30 % success at 50k
 # steps to 0 % at 300k; a broken part pays a step of up to -300 (the worst stable rate for what it cuts off).
+# Session 7: Wipe-v1's smaller exploration, log_std_init -3.0 (std 0.05; was -1.5, std 0.22) and residual_scale
+# 0.05 (was 0.2). Measured (python -m impedance_gym.eval.noise_probe, 30 episodes per cell, fixed gains
+# 500/500/2500 N/m, zeta 1.5, variable_kd): with std 0.22 on the whole action the part broke in 30/30 episodes at
+# x0.2 and 15/30 at x0.05; with std 0.05, in 7/30 at either scale, as without noise (8/30). The 300k-step campaign
+# runs at std 0.22 and x0.2 learned nothing on either side (docs/results.md, PegInHole-v1).
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_ppo).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
 default: true
@@ -17,7 +22,7 @@ hyperparams:
   normalize: dict(norm_obs=True, norm_reward=True)
   env_wrapper:
     - impedance_gym.policies.ResidualWrapper:
-        residual_scale: 0.2
+        residual_scale: 0.05
         gain_origin: fixed
   n_steps: 512
   batch_size: 128
@@ -28,7 +33,7 @@ hyperparams:
   clip_range: 0.2
   ent_coef: 0.0
   target_kl: 0.02
-  policy_kwargs: dict(log_std_init=-1.5, net_arch=[256, 256])
+  policy_kwargs: dict(log_std_init=-3.0, net_arch=[256, 256])
 run:
   eval_freq: 50000
   n_eval_episodes: 10
