@@ -30,6 +30,7 @@ import pandas as pd
 
 from ..policies.artifacts import AgentSpec, pretrained_root
 from .campaign import plot_campaign
+from .metrics import METRICS
 from .oracle import OracleError
 from .paired import paired_differences
 
@@ -97,11 +98,15 @@ CAMPAIGNS: dict[str, CampaignSpec] = {
     ),
     "wipe_v1_res005": CampaignSpec(
         env_id="impedance_gym/Wipe-v1",
-        agents=_names("wipe_v1_ppo", MODES, (0,), "_res005_100k"),
+        agents=(
+            *_names("wipe_v1_ppo", ("variable_kd", "fixed"), (0, 1, 2), "_res005_100k"),
+            "wipe_v1_ppo_variable_full_seed0_res005_100k",
+        ),
         runs="runs/campaign/wipe_v1_traj005",
         oracle="runs/oracle/wipe_v1",
         eval_out="runs/campaign/wipe_v1_res005_full_eval",
-        budget="residual PPO, a reduced 100k env steps x 1 seed per gains mode",
+        budget="residual PPO, a reduced 100k env steps x 3 seeds for variable_kd and fixed, 1 for variable_full",
+        seeds=(20, 21),
     ),
 }
 """The current campaign of each contact task with an oracle gap (older runs: hand-written history sections)."""
@@ -153,7 +158,8 @@ def section(task: str, spec: CampaignSpec, figures: dict[str, str]) -> str:
     if len(reference) != 1 or not schedule:
         raise CampaignReportError(f"{out}: expected one {spec.reference!r} row and an oracle schedule row in {labels}")
     means = summary[summary["metric"] == spec.metric].set_index("label")["mean"]
-    fixed_level, schedule_level = means[reference[0]], max(means[label] for label in schedule)
+    best = max if METRICS[spec.metric].higher_is_better else min
+    fixed_level, schedule_level = means[reference[0]], best(means[label] for label in schedule)
     differences = paired_differences(metrics, spec.reference, spec.metric).set_index("label")
     commands = [f"impedance-gym eval {' '.join(_quoted(arg) for arg in spec.eval_argv())}"]
     for name in spec.agents:
