@@ -333,20 +333,34 @@ class ImpedanceArm:
         with that velocity."""
         return self.segment.sample(self.substep * self.dt)
 
+    def _floor_ratio(self) -> float | None:
+        return self.config.inertia_floor if self.config.ext_force_source != "none" else None
+
+    def _floored(self, gains: ImpedanceGains, terms, kinematics) -> ImpedanceGains:
+        floor = self._floor_ratio()
+        if floor is None:
+            return gains
+        if self.config.space == "cartesian":
+            own_inertia = operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
+            return apply_inertia_floor(gains, own_inertia, floor, (slice(0, 3), slice(3, 6)))
+        return apply_inertia_floor(gains, terms.mass_matrix, floor)
+
+    def inertia_floored(self, gains: ImpedanceGains) -> ImpedanceGains:
+        """``gains`` raised to the inertia floor at the data's state (themselves without a floor): what the arm
+        would admit of them now, before any energy tank."""
+        if self._floor_ratio() is None:
+            return gains
+        q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
+        return self._floored(gains, *self.dynamics.compute(q, qd))
+
     def _admitted_gains(self, gains: ImpedanceGains, start: CartesianTarget | JointTarget) -> ImpedanceGains:
         """``gains`` raised to the inertia floor, then limited by the energy tank (each when enabled)."""
-        floor = self.config.inertia_floor if self.config.ext_force_source != "none" else None
-        if floor is None and self.tank is None:
+        if self._floor_ratio() is None and self.tank is None:
             return gains
         q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
         terms, kinematics = self.dynamics.compute(q, qd)
         cartesian = self.config.space == "cartesian"
-        if floor is not None:
-            if cartesian:
-                own_inertia = operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
-                gains = apply_inertia_floor(gains, own_inertia, floor, (slice(0, 3), slice(3, 6)))
-            else:
-                gains = apply_inertia_floor(gains, terms.mass_matrix, floor)
+        gains = self._floored(gains, terms, kinematics)
         if self.tank is not None:
             if cartesian:
                 error, error_rate = pose_error(start, kinematics), start.twist - kinematics.jacobian @ qd

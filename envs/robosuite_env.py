@@ -538,8 +538,12 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
 
     def gains_in_force(self) -> dict[str, np.ndarray]:
         """Per-axis K*, zeta and M* the arm uses now (M* may have been raised to the inertia floor)."""
-        gains = self.arm.gains
-        return {"K": np.diag(gains.stiffness), "damping_ratio": gains.damping_ratio, "M": np.diag(gains.inertia)}
+        return _per_axis_gains(self.arm.gains)
+
+    def fixed_gains_in_force(self) -> dict[str, np.ndarray]:
+        """Per-axis K*, zeta and M* of ``fixed_gains`` raised to the inertia floor at this state: what an env of
+        the same kwargs in ``gains="fixed"`` would apply now (before any energy tank)."""
+        return _per_axis_gains(self.arm.inertia_floored(self.layout.fixed.gains))
 
     def _info(self, reward_terms: Mapping[str, float], unstable: bool) -> dict[str, Any]:
         d, arm = self.data, self.arm
@@ -568,3 +572,7 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
             info[f"reward/{name}"] = float(value)
         info.update(self._task_info())
         return info
+
+
+def _per_axis_gains(gains) -> dict[str, np.ndarray]:
+    return {"K": np.diag(gains.stiffness), "damping_ratio": gains.damping_ratio, "M": np.diag(gains.inertia)}

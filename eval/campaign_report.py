@@ -98,15 +98,11 @@ CAMPAIGNS: dict[str, CampaignSpec] = {
     ),
     "wipe_v1_res005": CampaignSpec(
         env_id="impedance_gym/Wipe-v1",
-        agents=(
-            *_names("wipe_v1_ppo", ("variable_kd", "fixed"), (0, 1, 2), "_res005_100k"),
-            "wipe_v1_ppo_variable_full_seed0_res005_100k",
-        ),
+        agents=_names("wipe_v1_ppo", MODES, (0,), "_res005_100k"),
         runs="runs/campaign/wipe_v1_traj005",
         oracle="runs/oracle/wipe_v1",
         eval_out="runs/campaign/wipe_v1_res005_full_eval",
-        budget="residual PPO, a reduced 100k env steps x 3 seeds for variable_kd and fixed, 1 for variable_full",
-        seeds=(20, 21),
+        budget="residual PPO, a reduced 100k env steps x 1 seed per gains mode",
     ),
 }
 """The current campaign of each contact task with an oracle gap (older runs: hand-written history sections)."""

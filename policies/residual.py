@@ -10,13 +10,15 @@ or re-centred on the env's fixed gains (``gain_origin="fixed"``)::
     gains      = action[gains]                                        # "middle"
     gains      = f + action[gains] * (1 - f if action >= 0 else 1 + f)  # "fixed"
 
-with ``f`` the fixed gains in unit coordinates (``layout.encode()``): piecewise
-linear, so ``-1``, ``0`` and ``1`` give the lower bound, the fixed gains and the
-upper bound. An all-zero action is the baseline at the middle of the gain bounds
-("middle") or at the fixed gains ("fixed": a gain-learning agent then starts
-where a fixed-gain agent of the same env kwargs is, the like-for-like start of
-issue 13's comparison), so an
-agent starts from a working insertion and learns what to change: where to
+with ``f`` the fixed gains in unit coordinates (``layout.encode()``; on an arm
+env, whose M bounds are ratios of its ``inertia_scale``, M's ``f`` is the fixed
+M* in force, ``fixed_gains_in_force()``, over the current ``inertia_scale``,
+each step, saturating at the ratio bounds): piecewise linear, so ``-1``, ``0``
+and ``1`` give the lower bound, the fixed gains and the upper bound. An all-zero
+action is the baseline at the middle of the gain bounds ("middle") or at the
+fixed gains ("fixed": a gain-learning agent then starts where a fixed-gain agent
+of the same env kwargs is, the like-for-like start of issue 13's comparison), so
+an agent starts from a working insertion and learns what to change: where to
 deviate from the script and, the question this suite asks, how to schedule
 the gains (Johannink et al. 2019, "Residual Reinforcement Learning for Robot
 Control"). Used through the training YAML's ``env_wrapper`` entry, so
@@ -73,6 +75,13 @@ class ResidualWrapper(gym.Wrapper):
         gains[self.layout.trajectory_dim :] = True
         self._gain_mask = gains
         self._gain_origin_unit = self.layout.encode() if gain_origin == "fixed" else None
+        # An arm env's M bounds are multiples of its inertia_scale, which moves with the state, while the fixed
+        # M* is absolute and floored: its origin is re-encoded each step, else a zero M action is not the fixed M*.
+        self._relative_inertia = (
+            gain_origin == "fixed"
+            and "M" in self.layout.variable_gains
+            and hasattr(env.unwrapped, "fixed_gains_in_force")
+        )
         self._obs: np.ndarray | None = None
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
@@ -93,7 +102,11 @@ class ResidualWrapper(gym.Wrapper):
             1.0,
         )
         if self._gain_origin_unit is not None:
-            f, a = self._gain_origin_unit[self._gain_mask], combined[self._gain_mask]
+            origin = self._gain_origin_unit
+            if self._relative_inertia:
+                base = self.env.unwrapped
+                origin = self.layout.encode(M=base.fixed_gains_in_force()["M"] / base.inertia_scale)
+            f, a = origin[self._gain_mask], combined[self._gain_mask]
             combined[self._gain_mask] = f + a * np.where(a >= 0.0, 1.0 - f, 1.0 + f)
         obs, reward, terminated, truncated, info = self.env.step(combined)
         self._obs = obs
