@@ -143,3 +143,45 @@ def test_the_zero_residual_td3_policy_starts_at_the_baseline_and_can_learn(pair)
     loss = -model.critic.q1_forward(batch, model.actor(batch)).mean()
     loss.backward()
     assert torch.count_nonzero(model.actor.mu[-2].weight.grad) > 0
+
+
+def _inertia_in_force(env_id: str, gains: str, fixed_gains: dict, steps: int = 10) -> np.ndarray:
+    env = ResidualWrapper(gym.make(env_id, gains=gains, fixed_gains=fixed_gains), 0.05, gain_origin="fixed")
+    try:
+        env.reset(seed=3)
+        inertia = []
+        for _ in range(steps):
+            env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+            inertia.append(env.unwrapped.gains_in_force()["M"].copy())
+        return np.array(inertia)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize(
+    ("env_id", "fixed_gains", "tolerance"),
+    [
+        # Measured: 1.000-1.001 on PegInHole-v1, 1.014-1.071 on Wipe-v1 (whose floor moves within a control step).
+        ("impedance_gym/PegInHole-v1", {"K": [500, 500, 2500, 50, 50, 50], "damping_ratio": 1.5}, 0.01),
+        ("impedance_gym/Wipe-v1", {"K": [1500, 1500, 400, 50, 50, 50], "damping_ratio": 1.5}, 0.10),
+    ],
+)
+def test_gain_origin_fixed_puts_a_zero_inertia_action_at_the_fixed_inertia_on_an_arm(env_id, fixed_gains, tolerance):
+    # The arm envs' M bounds are ratios of the arm's own inertia; the fixed M* (2 kg, floored to 13-48 kg) is not.
+    # Read as a ratio, the zero action gave 1.1-2.4x the fixed agent's translational M*.
+    full = _inertia_in_force(env_id, "variable_full", fixed_gains)
+    fixed = _inertia_in_force(env_id, "fixed", fixed_gains)
+    np.testing.assert_allclose(full[:, :3], fixed[:, :3], rtol=tolerance)
+
+
+def test_fixed_gains_in_force_is_what_a_fixed_gain_env_applies():
+    env = gym.make("impedance_gym/PegInHole-v1", gains="fixed")
+    try:
+        env.reset(seed=0)
+        expected = env.unwrapped.fixed_gains_in_force()
+        applied = env.unwrapped.gains_in_force()  # after reset: the fixed gains held, floored
+        for key in ("K", "damping_ratio", "M"):
+            np.testing.assert_allclose(applied[key], expected[key], rtol=1e-9)
+        assert (expected["M"] > 5 * env.unwrapped.layout.fixed.M).all()  # the floor raised 2 kg and 0.1 kg·m²
+    finally:
+        env.close()
