@@ -52,5 +52,5 @@ run:
   keep_checkpoints: 2
   torch_threads: 1
   device: cpu
-  vec_env: subproc
+  vec_env: dummy
 hyperparams_file: /work/main/train/hyperparams/Wipe-v1/ppo.yml
