@@ -11,7 +11,8 @@
 # 0.05 (was 0.2). Measured (python -m impedance_gym.eval.noise_probe, 30 episodes per cell, fixed gains
 # 500/500/2500 N/m, zeta 1.5, variable_kd): with std 0.22 on the whole action the part broke in 30/30 episodes at
 # x0.2 and 15/30 at x0.05; with std 0.05, in 7/30 at either scale, as without noise (8/30). The 300k-step campaign
-# runs at std 0.22 and x0.2 learned nothing on either side (docs/results.md, PegInHole-v1).
+# runs at std 0.22 and x0.2 learned nothing on either side (docs/results.md, PegInHole-v1); at these settings
+# 100k-step runs x 3 seeds per gains mode did not collapse and stayed at or a little below their start.
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_ppo).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
 default: true
