@@ -1,0 +1,39 @@
+env_id: impedance_gym/UnitMass-v0
+algo: ppo
+gains: variable_full
+seed: 2
+steps: 1000000
+n_envs: 256
+env_kwargs:
+  fixed_gains:
+    K: 66.9
+    damping_ratio: 2.0
+  gains: variable_full
+hyperparams:
+  n_timesteps: 1000000
+  policy: MlpPolicy
+  n_envs: 256
+  normalize: true
+  n_steps: 32
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.98
+  gae_lambda: 0.95
+  learning_rate: 0.001
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: dict(log_std_init=-1.0, net_arch=[64, 64])
+  env_kwargs:
+    fixed_gains:
+      K: 66.9
+      damping_ratio: 2.0
+    gains: variable_full
+run:
+  eval_freq: 51200
+  n_eval_episodes: 20
+  checkpoint_freq: 102400
+  keep_checkpoints: 2
+  torch_threads: 1
+  device: cpu
+  vec_env: vector
+hyperparams_file: /work/main/train/hyperparams/UnitMass-v0/ppo.yml
