@@ -79,6 +79,15 @@ def _names(prefix: str, modes: Sequence[str], seeds: Sequence[int], suffix: str 
 
 MODES = ("variable_kd", "variable_full", "fixed")
 CAMPAIGNS: dict[str, CampaignSpec] = {
+    "unitmass_v0": CampaignSpec(
+        env_id="impedance_gym/UnitMass-v0",
+        agents=_names("unitmass_ppo", MODES, (0, 1, 2)),
+        runs="runs/campaign/unitmass",
+        oracle="runs/oracle/unitmass",
+        eval_out="runs/campaign/unitmass_full_eval",
+        budget="PPO from scratch, 1M env steps x 3 seeds per gains mode",
+        fixed_levels=("low", "medium", "high"),
+    ),
     "unitmass_v1_2M": CampaignSpec(
         env_id="impedance_gym/UnitMass-v1",
         agents=_names("unitmass_v1_ppo", MODES, (0, 1, 2), "_2M"),
