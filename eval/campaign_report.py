@@ -28,8 +28,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..policies.artifacts import AgentSpec, pretrained_root
+from ..policies.artifacts import pretrained_root
 from .campaign import plot_campaign
+from .demo import training_budget
 from .metrics import METRICS
 from .oracle import OracleError
 from .paired import paired_differences
@@ -211,8 +212,7 @@ def _quoted(arg: str) -> str:
 
 
 def _budgets(agents: Sequence[str]) -> str:
-    steps = sorted({int(AgentSpec.read(pretrained_root() / name / "config.yaml").hyperparams["n_timesteps"])
-                    for name in agents})  # fmt: skip
+    steps = sorted({training_budget(name)[1] for name in agents})
     return "env steps per agent, from their config.yaml: " + ", ".join(f"{s:,}" for s in steps)
 
 
