@@ -94,9 +94,16 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--checkpoint-freq", type=int, default=None, help="steps between checkpoints (0: none)")
     run.add_argument(
         "--vec-env",
-        choices=("subproc", "dummy", "vector"),
+        choices=("subproc", "dummy", "sharded", "vector"),  # config.VEC_ENVS, kept import-free
         default=None,
-        help="vectorisation; vector: the env's own batched VectorEnv (UnitMass-v0) (default: YAML)",
+        help="vectorisation; sharded: the envs split over --processes processes; vector: the env's own batched "
+        "VectorEnv (UnitMass-v0) (default: YAML)",
+    )
+    run.add_argument(
+        "--processes",
+        type=int,
+        default=None,
+        help="--vec-env sharded: processes that step envs, this one included, at most the CPUs (default: YAML, 2)",
     )
     run.add_argument(
         "--torch-threads", type=int, default=None, help="torch intra-op threads, at most the CPUs (default: YAML, 1)"
@@ -132,7 +139,7 @@ def _fail(message: str) -> int:
     return EXIT_BAD_INPUT
 
 
-RUN_SETTINGS = ("eval_freq", "n_eval_episodes", "checkpoint_freq", "vec_env", "torch_threads")
+RUN_SETTINGS = ("eval_freq", "n_eval_episodes", "checkpoint_freq", "vec_env", "processes", "torch_threads")
 """The command-line options that set a run's own settings (``run:`` in the YAML)."""
 
 
@@ -154,6 +161,7 @@ def job_argv(args: argparse.Namespace, gains: str | None, seed: int | None, out:
         ("--n-eval-episodes", args.n_eval_episodes),
         ("--checkpoint-freq", args.checkpoint_freq),
         ("--vec-env", args.vec_env),
+        ("--processes", args.processes),
         ("--torch-threads", args.torch_threads),
     ):
         if value is not None:

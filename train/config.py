@@ -48,9 +48,11 @@ from .exceptions import (
 HYPERPARAMS_DIR = "hyperparams"
 """Folder of the hyperparameter YAMLs inside the ``impedance_gym.train`` package."""
 
-VEC_ENVS = ("subproc", "dummy", "vector")
-"""Vectorisation of the training envs (``RunSettings.vec_env``); ``"vector"`` is the env's own batched
-``VectorEnv`` (``gym.make_vec(..., vectorization_mode="vector_entry_point")``), for ids that register one."""
+VEC_ENVS = ("subproc", "dummy", "sharded", "vector")
+"""Vectorisation of the training envs (``RunSettings.vec_env``); ``"sharded"`` splits them over
+``RunSettings.processes`` processes (:class:`~impedance_gym.train.sharded_vec_env.ShardedVecEnv`);
+``"vector"`` is the env's own batched ``VectorEnv`` (``gym.make_vec(..., vectorization_mode="vector_entry_point")``),
+for ids that register one."""
 
 SECTIONS = ("hyperparams", "run", "default")
 """Top-level keys of a hyperparameter YAML."""
@@ -76,8 +78,11 @@ class RunSettings:
             process may run on (:func:`check_threads`).
         device: torch device of the algorithm.
         vec_env: ``"subproc"`` (one process per env when n_envs > 1), ``"dummy"`` (all in this process:
-            faster for cheap envs, where the pipes cost more than the physics) or ``"vector"`` (the env's
+            faster for cheap envs, where the pipes cost more than the physics), ``"sharded"`` (the envs split
+            over ``processes`` processes, this one included, several envs each) or ``"vector"`` (the env's
             own numpy-batched VectorEnv, for ids that register one: UnitMass-v0).
+        processes: with ``vec_env: sharded``, the processes that step envs, this one included; at most the
+            CPUs this process may run on and at most ``n_envs``.
     """
 
     eval_freq: int = 10_000
@@ -87,11 +92,12 @@ class RunSettings:
     torch_threads: int = 1
     device: str = "cpu"
     vec_env: str = "subproc"
+    processes: int = 2
 
     def __post_init__(self) -> None:
         for field in ("eval_freq", "checkpoint_freq"):
             _check_int(field, getattr(self, field), minimum=0)
-        for field in ("n_eval_episodes", "keep_checkpoints", "torch_threads"):
+        for field in ("n_eval_episodes", "keep_checkpoints", "torch_threads", "processes"):
             _check_int(field, getattr(self, field), minimum=1)
         if not isinstance(self.device, str):
             raise InvalidHyperparamsError(f"run setting device must be a string, got {self.device!r}")
@@ -131,6 +137,10 @@ def check_threads(settings: RunSettings) -> RunSettings:
     if settings.torch_threads > cpus:
         raise ThreadSettingsError(
             f"torch_threads={settings.torch_threads} cannot be honoured: this process may run on {cpus} CPUs"
+        )
+    if settings.vec_env == "sharded" and settings.processes > cpus:
+        raise ThreadSettingsError(
+            f"processes={settings.processes} cannot be honoured: this process may run on {cpus} CPUs"
         )
     return settings
 
@@ -323,6 +333,10 @@ def resolve_config(
     settings = check_threads(RunSettings.from_mapping({**file_run, **dict(run or {})}, location))
     if settings.vec_env == "vector":
         check_vector_env(env_id, merged, location)
+    if settings.vec_env == "sharded" and settings.processes > n_envs:
+        raise InvalidHyperparamsError(
+            f"{location}: vec_env 'sharded' with processes={settings.processes} needs n_envs >= processes, got {n_envs}"
+        )
     return TrainConfig(
         env_id=env_id,
         algo=algo,

@@ -44,7 +44,8 @@ def env_factory(config: TrainConfig, monitor_file: Path | None = None) -> Callab
 
 def make_training_env(config: TrainConfig, monitor_dir: Path | None, normalize_stats: Path | None = None):
     """The training VecEnv: ``n_envs`` Monitors (SubprocVecEnv if n_envs > 1 and ``run.vec_env`` is ``"subproc"``,
-    else DummyVecEnv; or the env's batched VectorEnv under one VecMonitor, ``monitor/vector.monitor.csv``,
+    a ShardedVecEnv over ``run.processes`` processes if it is ``"sharded"``, else DummyVecEnv; or the env's
+    batched VectorEnv under one VecMonitor, ``monitor/vector.monitor.csv``,
     if it is ``"vector"``), then VecNormalize if configured.
 
     Args:
@@ -64,8 +65,14 @@ def make_training_env(config: TrainConfig, monitor_dir: Path | None, normalize_s
         factories = [
             env_factory(config, None if monitor_dir is None else monitor_dir / f"env{i}") for i in range(config.n_envs)
         ]
-        subproc = config.n_envs > 1 and config.run.vec_env == "subproc"
-        venv = SubprocVecEnv(factories) if subproc else DummyVecEnv(factories)
+        if config.run.vec_env == "sharded":
+            from .sharded_vec_env import ShardedVecEnv
+
+            venv = ShardedVecEnv(factories, processes=config.run.processes)
+        elif config.n_envs > 1 and config.run.vec_env == "subproc":
+            venv = SubprocVecEnv(factories)
+        else:
+            venv = DummyVecEnv(factories)
         if monitor_dir is None:
             venv = VecMonitor(venv, info_keywords=MONITOR_KEYWORDS)
     kwargs = normalize_kwargs(config.hyperparams)
