@@ -93,6 +93,22 @@ def test_a_worker_error_is_raised_here_with_its_traceback_and_the_env_stays_usab
         assert obs.shape == (2, *venv.observation_space.shape)
     finally:
         venv.close()
+    venv = ShardedVecEnv(short_episodes(3), processes=3)
+    try:
+        venv.reset()
+        for i in range(3):
+            venv.set_attr("marker", i, indices=[i])
+        bad = np.zeros((3, *venv.action_space.shape), dtype=np.float32)
+        bad[1] = np.nan  # env 1 steps in the first worker and rejects it
+        venv.step_async(bad)
+        with pytest.raises(WorkerError, match="NonFiniteError: action must be finite"):
+            venv.step_wait()
+        assert venv.get_attr("marker") == [0, 1, 2]  # the second worker's step answer was read, not left queued
+        venv.step_async(np.zeros_like(bad))
+        obs, rewards, *_ = venv.step_wait()
+        assert obs.shape == (3, *venv.observation_space.shape) and rewards.shape == (3,)
+    finally:
+        venv.close()
     broken = [short_episodes(1)[0], functools.partial(gym.make, UNIT_MASS, no_such_kwarg=1)]
     before = set(mp.active_children())
     with pytest.raises(WorkerError, match="no_such_kwarg"):

@@ -139,12 +139,27 @@ class ShardedVecEnv(VecEnv):
             raise WorkerError(f"an env in a worker process raised:\n{payload}")
         return payload
 
+    def _receive_all(self) -> list[Any]:
+        """Every worker's answer, each read even when an earlier one is an error (the pipes stay in step)."""
+        replies = [remote.recv() for remote in self.remotes]
+        for status, payload in replies:
+            if status == "error":
+                raise WorkerError(f"an env in a worker process raised:\n{payload}")
+        return [payload for _, payload in replies]
+
     def _gather(self, local: Any, command: str, data_per_worker: Iterable[Any]) -> list[Any]:
         """Send ``command`` to every worker, then return ``[local(), *their answers]`` (they work meanwhile)."""
         for remote, data in zip(self.remotes, data_per_worker, strict=True):
             remote.send((command, data))
-        first = local()
-        return [first, *(self._receive(remote) for remote in self.remotes)]
+        return self._finish(local)
+
+    def _finish(self, local: Callable[[], Any]) -> list[Any]:
+        """``[local(), *the workers' answers]`` to what was sent them; their pipes are read even if ``local`` raises."""
+        try:
+            first = local()
+        finally:
+            answers = self._receive_all()
+        return [first, *answers]
 
     @staticmethod
     def _concatenate(observations: list[Any]) -> Any:
@@ -172,9 +187,12 @@ class ShardedVecEnv(VecEnv):
         self.waiting = True
 
     def step_wait(self):
-        self.local.step_async(self._local_actions)
-        results = [self.local.step_wait(), *(self._receive(remote) for remote in self.remotes)]
+        def local():
+            self.local.step_async(self._local_actions)
+            return self.local.step_wait()
+
         self.waiting = False
+        results = self._finish(local)
         observations, rewards, dones, infos = zip(*results, strict=True)
         return (
             self._concatenate(list(observations)),
