@@ -516,7 +516,7 @@ class TrainBench:
 
 
 def training_rate(
-    config, skip: int, measure: int, probe_env: bool = False, probe_steps: int = 40, probe_every: float = 10.0
+    config, skip: int, measure: int, probe_env: bool = False, probe_steps: int = 100, probe_every: float = 0.0
 ):
     """Steady-state training throughput of ``config`` (a :class:`~impedance_gym.train.config.TrainConfig`).
 
@@ -527,9 +527,10 @@ def training_rate(
     in ``model.train()`` within that window.
 
     With ``probe_env``, one more env of the same id and gains mode steps ``probe_steps`` random actions in
-    this process every ``probe_every`` seconds of the window (at a rollout start, while the training envs
-    wait), so the env rate is measured under the same load as the training; the probes' time is left out of
-    the training's. Returns a :class:`TrainBench` then, else a :class:`TrainRate`.
+    this process at the first rollout start after each ``probe_every`` seconds of the window, while the training
+    envs wait, so the env rate is measured under the same load as the training; the probes' time is left out of
+    the training's. The default, 0 s, probes at every rollout start: a 6000-step window of a contact task holds
+    only about six. Returns a :class:`TrainBench` then, else a :class:`TrainRate`.
     """
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -635,7 +636,8 @@ def run_train_bench(
     print(
         f"Training throughput of each task's default configuration (no evaluations or checkpoints), timed from the "
         f"first rollout after {skip} steps over {measure} steps; one env process stepping random actions is probed "
-        f"in the same run every 10 s (its time left out of the training's). Load average at the end: {load:.2f}."
+        f"in the same run for 100 steps at every rollout start (its time left out of the training's). Load average "
+        f"at the end: {load:.2f}."
     )
     print(table)
     return table
