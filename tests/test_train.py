@@ -216,6 +216,14 @@ def test_bad_algo_default_or_threads_fail_before_any_env_is_built(monkeypatch, t
             "torch_threads=8 cannot be honoured: this process may run on 2 CPUs",
         ),
         (["--env", UNIT_MASS, "--seeds", "0", "1", "--algo", "dqn"], "unknown algo 'dqn'"),
+        (
+            ["--env", "impedance_gym/Door-v0", "--processes", "3"],  # its default is vec_env sharded
+            "processes=3 cannot be honoured: this process may run on 2 CPUs",
+        ),
+        (
+            ["--env", "impedance_gym/Door-v0", "--n-envs", "1"],
+            "vec_env 'sharded' with processes=2 needs n_envs >= processes, got 1",
+        ),
     ]
     for args, message in cases:
         assert main(["train", *args, "--out", str(tmp_path / "run")]) == 2, args

@@ -257,7 +257,7 @@ class TrainConfig:
         gains: the gains mode, passed to the environment as ``gains``.
         seed: seed of the algorithm and of the environments (env i gets ``seed + i``).
         steps: total environment steps, summed over the envs.
-        n_envs: number of vectorised environments (subprocesses when > 1).
+        n_envs: number of vectorised environments (in which processes they step: ``run.vec_env``).
         env_kwargs: keyword arguments of ``gym.make`` (they include ``gains``).
         hyperparams: the rl-zoo3 entry, with ``n_timesteps``/``n_envs``/``env_kwargs`` set to the values above.
         run: this trainer's settings.
