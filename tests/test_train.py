@@ -369,8 +369,9 @@ def test_training_envs_are_subprocesses_or_not_as_configured():
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
     from impedance_gym.train.envs import make_eval_env, make_training_env
+    from impedance_gym.train.sharded_vec_env import ShardedVecEnv
 
-    for vec_env, kind in (("subproc", SubprocVecEnv), ("dummy", DummyVecEnv)):
+    for vec_env, kind in (("subproc", SubprocVecEnv), ("dummy", DummyVecEnv), ("sharded", ShardedVecEnv)):
         config = resolve_config(UNIT_MASS, "ppo", n_envs=2, run={"vec_env": vec_env})
         venv = make_training_env(config, None)
         try:
@@ -380,7 +381,8 @@ def test_training_envs_are_subprocesses_or_not_as_configured():
     eval_env = make_eval_env(config)
     assert isinstance(eval_env, VecNormalize) and not eval_env.training and not eval_env.norm_reward
     with pytest.raises(
-        InvalidHyperparamsError, match=r"^run setting vec_env must be one of \['subproc', 'dummy', 'vector'\]"
+        InvalidHyperparamsError,
+        match=r"^run setting vec_env must be one of \['subproc', 'dummy', 'sharded', 'vector'\]",
     ):
         resolve_config(UNIT_MASS, "ppo", run={"vec_env": "threads"})
 
