@@ -5,9 +5,10 @@
 # Vectorisation (issue #11): 8 envs in 2 processes (run.vec_env: sharded; 4 envs step in this process while
 # 4 step in one worker; impedance_gym.train.sharded_vec_env). n_steps 128 x 8 envs keeps the rollout of
 # 1024 steps and the 80 minibatch updates per rollout of the former 2 subprocess envs x 512.
-# bench --train --train-steps 6000 on 2 idle vCPUs (session 8, docs/training.md): 0.70x (variable_kd) and 0.89x (fixed) one env
-# process, 242-342 training steps/s, learner 8-12 %; the former default gave 0.61x and 0.59x in the
-# session's first bench run, 30 min earlier (2 subprocess envs: one CPU hand-off per env step).
+# bench --train --train-steps 6000 on 2 idle vCPUs (session 8, 05:05 UTC; docs/training.md):
+# 0.90x (variable_kd) and 0.93x (fixed) one env process, 323-335 training steps/s, learner 8-12 %
+# (0.70x and 0.89x in a first run with a sparser env probe). The former default, 2 subprocess envs, gave
+# 0.46-0.62x in the same session (one CPU hand-off per env step).
 # hyperparams: one rl-zoo3 entry (python -m rl_zoo3.train reads it through impedance_gym.train.zoo_ppo).
 # run: impedance-gym train's own settings, in environment steps summed over the envs.
 default: true
