@@ -133,19 +133,20 @@ class ShardedVecEnv(VecEnv):
         super().__init__(len(env_fns), self.local.observation_space, self.local.action_space)
 
     @staticmethod
-    def _receive(remote) -> Any:
-        status, payload = remote.recv()
+    def _payload(reply: tuple[str, Any]) -> Any:
+        """The answer in a worker's ``(status, payload)`` reply; :class:`WorkerError` if it is an error."""
+        status, payload = reply
         if status == "error":
             raise WorkerError(f"an env in a worker process raised:\n{payload}")
         return payload
 
+    def _receive(self, remote) -> Any:
+        return self._payload(remote.recv())
+
     def _receive_all(self) -> list[Any]:
         """Every worker's answer, each read even when an earlier one is an error (the pipes stay in step)."""
         replies = [remote.recv() for remote in self.remotes]
-        for status, payload in replies:
-            if status == "error":
-                raise WorkerError(f"an env in a worker process raised:\n{payload}")
-        return [payload for _, payload in replies]
+        return [self._payload(reply) for reply in replies]
 
     def _gather(self, local: Any, command: str, data_per_worker: Iterable[Any]) -> list[Any]:
         """Send ``command`` to every worker, then return ``[local(), *their answers]`` (they work meanwhile)."""
