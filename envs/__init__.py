@@ -1,15 +1,32 @@
-"""Environments and their robosuite adapter."""
+"""Environments, their task cards and their robosuite adapter.
+
+Every task is an env file plus a :class:`~impedance_gym.envs.task_card.TaskCard`
+(:mod:`impedance_gym.envs.tasks` holds the shipped ones); :func:`register_envs` registers them.
+"""
 
 from __future__ import annotations
 
-from functools import cache
 from typing import NamedTuple
+
+from .task_card import (
+    EPISODE_LENGTH_WRAPPER,
+    CampaignCard,
+    OracleCard,
+    TaskCard,
+    TaskCardError,
+    UnknownTaskError,
+    card_of_class,
+    register_task,
+    task_card,
+    task_cards,
+    unregister_task,
+)
+from .tasks import SHIPPED_TASKS
 
 
 class EnvRegistration(NamedTuple):
-    """One row of :data:`ENVIRONMENTS`: a Gymnasium id, its string entry point, its time limit and, if it has
-    one, the entry point of its batched ``VectorEnv``
-    (``gym.make_vec(..., vectorization_mode="vector_entry_point")``)."""
+    """A card's registration row: its Gymnasium id, string entry point, time limit and, if it has one, the
+    entry point of its batched ``VectorEnv`` (``gym.make_vec(..., vectorization_mode="vector_entry_point")``)."""
 
     id: str
     entry_point: str
@@ -17,58 +34,39 @@ class EnvRegistration(NamedTuple):
     vector_entry_point: str | None = None
 
 
-ENVIRONMENTS: tuple[EnvRegistration, ...] = (
-    EnvRegistration(
-        "impedance_gym/UnitMass-v0",
-        "impedance_gym.envs.unit_mass_v0:UnitMassEnv",
-        60,
-        "impedance_gym.envs.unit_mass_v0_vector:UnitMassVectorEnv",
-    ),
-    EnvRegistration(
-        "impedance_gym/UnitMass-v1",
-        "impedance_gym.envs.unit_mass_v1:UnitMassV1Env",
-        80,
-        "impedance_gym.envs.unit_mass_v1_vector:UnitMassV1VectorEnv",
-    ),
-    EnvRegistration("impedance_gym/Reach-v0", "impedance_gym.envs.reach_v0:ReachEnv", 100),
-    EnvRegistration("impedance_gym/Door-v0", "impedance_gym.envs.door_v0:DoorEnv", 150),
-    EnvRegistration("impedance_gym/Wipe-v0", "impedance_gym.envs.wipe_v0:WipeEnv", 200),
-    EnvRegistration("impedance_gym/Wipe-v1", "impedance_gym.envs.wipe_v1:WipeV1Env", 200),
-    EnvRegistration("impedance_gym/PegInHole-v0", "impedance_gym.envs.peg_in_hole_v0:PegInHoleEnv", 100),
-    EnvRegistration("impedance_gym/PegInHole-v1", "impedance_gym.envs.peg_in_hole_v1:PegInHoleV1Env", 170),
+ENVIRONMENTS: tuple[EnvRegistration, ...] = tuple(
+    EnvRegistration(card.id, card.entry_point, card.max_episode_steps, card.vector_entry_point)
+    for card in SHIPPED_TASKS
 )
-"""Every environment impedance_gym registers (add a row per new task file)."""
+"""The registration rows of the shipped tasks (:data:`~impedance_gym.envs.tasks.SHIPPED_TASKS`)."""
 
 
-@cache
 def registered_episode_steps(env_class: type) -> int | None:
-    """The ``max_episode_steps`` of the :data:`ENVIRONMENTS` row whose entry point is ``env_class`` or the nearest
-    of its bases (None if no row names one): the one place a task's episode length is stated."""
-    for cls in env_class.__mro__:
-        for row in ENVIRONMENTS:
-            if row.entry_point == f"{cls.__module__}:{cls.__qualname__}":
-                return row.max_episode_steps
-    return None
-
-
-EPISODE_LENGTH_WRAPPER = "impedance_gym.envs.episode_length:EpisodeLength"
-"""Applied by ``gym.make`` outside the time limit: tells the env its ``max_episode_steps`` (episode_length.py)."""
+    """The ``max_episode_steps`` of the card whose entry point is ``env_class`` or the nearest of its bases
+    (None if no card names one): the one place a task's episode length is stated."""
+    card = card_of_class(env_class)
+    return None if card is None else card.max_episode_steps
 
 
 def register_envs() -> None:
-    """Register every impedance_gym environment with Gymnasium (idempotent: registered ids are skipped)."""
-    import gymnasium
-    from gymnasium.envs.registration import WrapperSpec
+    """Register every shipped task with Gymnasium and the card registry (idempotent)."""
+    for card in SHIPPED_TASKS:
+        register_task(card)
 
-    wrapper = WrapperSpec("EpisodeLength", EPISODE_LENGTH_WRAPPER, {})
-    for row in ENVIRONMENTS:
-        if row.id not in gymnasium.registry:
-            gymnasium.register(
-                id=row.id,
-                entry_point=row.entry_point,
-                max_episode_steps=row.max_episode_steps,
-                # Gymnasium forbids registered wrappers on an id with a vector entry point (UnitMass-v0), which
-                # takes its episode length as the argument ``episode_steps`` instead.
-                additional_wrappers=() if row.vector_entry_point else (wrapper,),
-                vector_entry_point=row.vector_entry_point,
-            )
+
+__all__ = [
+    "ENVIRONMENTS",
+    "EPISODE_LENGTH_WRAPPER",
+    "CampaignCard",
+    "EnvRegistration",
+    "OracleCard",
+    "TaskCard",
+    "TaskCardError",
+    "UnknownTaskError",
+    "register_envs",
+    "register_task",
+    "registered_episode_steps",
+    "task_card",
+    "task_cards",
+    "unregister_task",
+]

@@ -476,6 +476,16 @@ class UnitMassEnv(gym.Env):
         gains after a reset), as the robosuite envs' method of the same name."""
         return {key: np.array(value, dtype=np.float64) for key, value in self._gain_values.items()}
 
+    @property
+    def inertia_scale(self) -> None:
+        """None: UnitMass's ``M`` bounds are absolute, kg (:class:`~impedance_gym.envs.protocol.ImpedanceTaskEnv`)."""
+        return None
+
+    def fixed_gains_in_force(self) -> dict[str, np.ndarray]:
+        """``fixed_gains`` as K* (N/m), zeta and M* (kg), each (1,): what ``gains="fixed"`` applies (no floor here)."""
+        fixed = self.layout.fixed
+        return {key: np.array(getattr(fixed, key), dtype=np.float64) for key in ("K", "damping_ratio", "M")}
+
     def _info(self) -> dict[str, Any]:
         values = self._gain_values
         return {

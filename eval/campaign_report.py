@@ -1,6 +1,6 @@
 """One command per task regenerates its campaign section of ``docs/results.md`` (issue 13).
 
-``python -m impedance_gym.eval.campaign_report TASK`` (``TASK`` a key of :data:`CAMPAIGNS`):
+``python -m impedance_gym.eval.campaign_report TASK`` (``TASK`` a campaign name on a task card, :func:`campaign_specs`):
 
 1. runs the campaign's ``impedance-gym eval`` (shipped agents, the oracle's best fixed gains and best schedule,
    the scripted baseline; n = episodes x seeds) unless its output folder already holds one (``--re-eval``
@@ -23,11 +23,12 @@ import argparse
 import re
 import shutil
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import pandas as pd
 
+from ..envs.task_card import CampaignCard, TaskCard, campaigns
 from ..policies.artifacts import pretrained_root
 from .campaign import plot_campaign
 from .demo import training_budget
@@ -46,24 +47,15 @@ class CampaignReportError(OracleError):
 
 
 @dataclass(frozen=True)
-class CampaignSpec:
-    """One task's campaign: what is evaluated, where its runs live, and the budget stated beside it.
+class CampaignSpec(CampaignCard):
+    """A task card's :class:`~impedance_gym.envs.task_card.CampaignCard` with its task's id."""
 
-    ``agents`` are shipped names; ``runs`` the ``impedance-gym train --out`` folder of their training runs;
-    ``oracle`` the ``impedance-gym oracle --out`` folder; ``eval_out`` the evaluation's output folder.
-    """
+    env_id: str = ""
 
-    env_id: str
-    agents: tuple[str, ...]
-    runs: str
-    oracle: str
-    eval_out: str
-    budget: str
-    episodes: int = 50
-    seeds: tuple[int, ...] = (20, 21, 22)
-    fixed_levels: tuple[str, ...] = ()  # eval --fixed-gains: none, the oracle's best fixed gains are the reference
-    reference: str = "oracle best fixed"
-    metric: str = "success"
+    @classmethod
+    def of(cls, task: TaskCard, campaign: CampaignCard) -> CampaignSpec:
+        """``campaign`` of ``task``."""
+        return cls(**{field.name: getattr(campaign, field.name) for field in fields(campaign)}, env_id=task.id)
 
     def eval_argv(self) -> list[str]:
         """``impedance-gym eval`` arguments (after the subcommand)."""
@@ -74,48 +66,10 @@ class CampaignSpec:
         ]  # fmt: skip
 
 
-def _names(prefix: str, modes: Sequence[str], seeds: Sequence[int], suffix: str = "") -> tuple[str, ...]:
-    return tuple(f"{prefix}_{mode}_seed{seed}{suffix}" for mode in modes for seed in seeds)
-
-
-MODES = ("variable_kd", "variable_full", "fixed")
-CAMPAIGNS: dict[str, CampaignSpec] = {
-    "unitmass_v0": CampaignSpec(
-        env_id="impedance_gym/UnitMass-v0",
-        agents=_names("unitmass_ppo", MODES, (0, 1, 2)),
-        runs="runs/campaign/unitmass",
-        oracle="runs/oracle/unitmass",
-        eval_out="runs/campaign/unitmass_full_eval",
-        budget="PPO from scratch, 1M env steps x 3 seeds per gains mode",
-        fixed_levels=("low", "medium", "high"),
-    ),
-    "unitmass_v1_2M": CampaignSpec(
-        env_id="impedance_gym/UnitMass-v1",
-        agents=_names("unitmass_v1_ppo", MODES, (0, 1, 2), "_2M"),
-        runs="runs/campaign/unitmass_v1_2M",
-        oracle="runs/oracle/unitmass_v1",
-        eval_out="runs/campaign/unitmass_v1_2M_full_eval",
-        budget="PPO from scratch, 2M env steps x 3 seeds per gains mode",
-        fixed_levels=("low", "medium", "high"),
-    ),
-    "peginhole_v1_res005": CampaignSpec(
-        env_id="impedance_gym/PegInHole-v1",
-        agents=_names("peginhole_v1_ppo", MODES, (0, 1, 2), "_res005_100k"),
-        runs="runs/campaign/peg_v1_res005",
-        oracle="runs/oracle/peg_v1",
-        eval_out="runs/campaign/peg_v1_res005_eval",
-        budget="residual PPO, a reduced 100k env steps x 3 seeds per gains mode",
-    ),
-    "wipe_v1_res005": CampaignSpec(
-        env_id="impedance_gym/Wipe-v1",
-        agents=_names("wipe_v1_ppo", MODES, (0,), "_res005_100k"),
-        runs="runs/campaign/wipe_v1_traj005",
-        oracle="runs/oracle/wipe_v1",
-        eval_out="runs/campaign/wipe_v1_res005_full_eval",
-        budget="residual PPO, a reduced 100k env steps x 1 seed per gains mode",
-    ),
-}
-"""The current campaign of each contact task with an oracle gap (older runs: hand-written history sections)."""
+def campaign_specs() -> dict[str, CampaignSpec]:
+    """Campaign name -> its spec, for every campaign on a registered task card (the current campaign of each
+    contact task with an oracle gap; older runs have hand-written history sections)."""
+    return {campaign.name: CampaignSpec.of(task, campaign) for task, campaign in campaigns()}
 
 
 def markers(task: str) -> tuple[str, str]:
@@ -222,9 +176,10 @@ def regenerate(task: str, results: Path | str = "docs/results.md", re_eval: bool
     Raises:
         CampaignReportError: an unknown task, missing markers (checked before anything runs), or a failed eval.
     """
-    if task not in CAMPAIGNS:
-        raise CampaignReportError(f"unknown campaign {task!r}; expected one of {sorted(CAMPAIGNS)}")
-    spec, results = CAMPAIGNS[task], Path(results)
+    specs = campaign_specs()
+    if task not in specs:
+        raise CampaignReportError(f"unknown campaign {task!r}; expected one of {sorted(specs)}")
+    spec, results = specs[task], Path(results)
     text = results.read_text(encoding="utf-8")
     replace_section(text, task, "")  # the markers, checked before the minutes of evaluation
     out = Path(spec.eval_out)
@@ -250,7 +205,7 @@ def regenerate(task: str, results: Path | str = "docs/results.md", re_eval: bool
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m impedance_gym.eval.campaign_report", description=__doc__)
-    parser.add_argument("task", choices=sorted(CAMPAIGNS))
+    parser.add_argument("task", choices=sorted(campaign_specs()))
     parser.add_argument("--results", default="docs/results.md", help="the results file (default: %(default)s)")
     parser.add_argument("--re-eval", action="store_true", help="run the evaluation again even if it exists")
     args = parser.parse_args(argv)

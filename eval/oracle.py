@@ -26,9 +26,10 @@ choice has seen. Every episode runs through the one rollout loop
 :func:`~impedance_gym.policies.episode_seed` ``(s, i)`` = ``SEED_STRIDE * s + i``;
 the evaluation, selection and search seeds differ.
 
-Selection score: the objective metrics (:data:`TASKS`: success on every task;
-``objective`` may name others, e.g. success then peak force), each in its better
-direction, compared lexicographically, then the mean return to break ties.
+Selection score: the objective metrics (the task card's
+:class:`~impedance_gym.envs.task_card.OracleCard`: success on every task; ``objective`` may name
+others, e.g. success then peak force), each in its better direction, compared lexicographically,
+then the mean return to break ties.
 
 Gap rule (per headline metric): the paired difference ``schedule - fixed``
 over the evaluation episodes (both finite), with a 95 % percentile-bootstrap
@@ -63,11 +64,10 @@ import numpy as np
 import pandas as pd
 
 from ..control.exceptions import ImpedanceGymError
+from ..envs.task_card import OracleCard, task_cards
 from ..policies import FixedGainsPolicy, scripted_policy
 from ..policies.rollout import SEED_STRIDE, EpisodeRecord, rollout
 from ..policies.schedules import (
-    GROUP_NAMES_CARTESIAN,
-    GROUP_NAMES_UNIT_MASS,
     PhaseGains,
     PhaseSchedule,
     ScheduledPolicy,
@@ -85,50 +85,29 @@ GAP_THRESHOLD = 0.2
 """Smallest relative improvement of the best schedule over the best fixed gains that counts as a gap."""
 
 
-@dataclasses.dataclass(frozen=True)
-class TaskSpec:
-    """What the oracle needs to know about a contact task.
-
-    Attributes:
-        objective: the metric the selection maximises (or minimises), then the return.
-        headline: the metrics that get a gap verdict (the first is the objective).
-        force_ref_range: (low, high) N searched for the contact force loop's target.
-        contact_threshold: observed force (N) that starts the contact phase of a searched schedule.
-        force_loop: further fixed :class:`ScheduleParams` fields of a searched schedule's force loop, as
-            (name, value) pairs (Wipe-v1: the loop adapts only the vertical K* and holds without contact).
-    """
-
-    objective: str
-    headline: tuple[str, ...]
-    force_ref_range: tuple[float, float]
-    contact_threshold: float
-    force_loop: tuple[tuple[str, Any], ...] = ()
-
-
-TASKS: Mapping[str, TaskSpec] = {
-    "impedance_gym/UnitMass-v0": TaskSpec("success", ("success", "time_to_success", "peak_force"), (2.0, 25.0), 1.0),
-    "impedance_gym/UnitMass-v1": TaskSpec("success", ("success", "time_to_success", "peak_force"), (2.0, 25.0), 0.5),
-    "impedance_gym/PegInHole-v0": TaskSpec("success", ("success", "peak_force", "time_to_success"), (3.0, 60.0), 3.0),
-    "impedance_gym/PegInHole-v1": TaskSpec("success", ("success", "peak_force", "time_to_success"), (10.0, 80.0), 3.0),
-    "impedance_gym/Wipe-v0": TaskSpec("success", ("success", "force_rmse", "peak_force"), (3.0, 40.0), 3.0),
-    "impedance_gym/Wipe-v1": TaskSpec(
-        "success",
-        ("success", "force_rmse", "peak_force"),
-        (5.0, 15.0),
-        1.0,
-        (("force_group", "vertical"), ("hold_without_contact", True)),
-    ),
-    "impedance_gym/Door-v0": TaskSpec("success", ("success", "time_to_success", "peak_force"), (3.0, 60.0), 5.0),
-}
-"""The contact tasks the oracle runs on, with their objective and headline metrics."""
-
-
 class OracleError(ImpedanceGymError, ValueError):
     """Bad oracle input (the message says which)."""
 
 
 class UnknownTaskError(OracleError):
     """The env id is not one of the oracle's contact tasks."""
+
+
+def oracle_tasks() -> dict[str, OracleCard]:
+    """Env id -> its card's :class:`~impedance_gym.envs.task_card.OracleCard`, for every task that has one."""
+    return {card.id: card.oracle for card in task_cards() if card.oracle is not None}
+
+
+def oracle_task(env_id: str) -> OracleCard:
+    """``env_id``'s :class:`~impedance_gym.envs.task_card.OracleCard`.
+
+    Raises:
+        UnknownTaskError: ``"unknown contact task 'x'; the oracle runs on [...]"``.
+    """
+    tasks = oracle_tasks()
+    if env_id not in tasks:
+        raise UnknownTaskError(f"unknown contact task {env_id!r}; the oracle runs on {sorted(tasks)}")
+    return tasks[env_id]
 
 
 class OutputDirError(OracleError):
@@ -260,7 +239,7 @@ class OracleSettings:
     """One oracle run.
 
     Attributes:
-        env_id: one of :data:`TASKS`.
+        env_id: a task whose card has an ``oracle``.
         gains: the variable gains mode every configuration runs in.
         episodes: evaluation episodes per configuration (the final figures).
         select_episodes: selection episodes per candidate (grid points, hand schedule, top CMA-ES trials).
@@ -316,14 +295,14 @@ class OracleSettings:
             self._check_objective(objective)
         self._check_objective(self.search_metric, "search_metric")
         if isinstance(self.grid, GridOverride):  # checked here so that nothing runs or is written on a bad group
-            groups = GROUP_NAMES_UNIT_MASS if "UnitMass" in self.env_id else GROUP_NAMES_CARTESIAN
+            groups = oracle_task(self.env_id).gain_groups
             full = Grid(K={}, M={"any": (1.0,)} if self.gains == "variable_full" else {})
             self.grid.over(full, groups)
 
     @property
     def objectives(self) -> tuple[str, ...]:
         """The selection metrics, in order."""
-        return self.objective or (TASKS[self.env_id].objective,)
+        return self.objective or (oracle_task(self.env_id).objective,)
 
     @staticmethod
     def _check_objective(objective: str, name: str = "objective") -> None:
@@ -334,8 +313,7 @@ class OracleSettings:
 
 def check_env_id(env_id: str) -> None:
     """Raises UnknownTaskError: ``"unknown contact task 'x'; the oracle runs on [...]"``."""
-    if env_id not in TASKS:
-        raise UnknownTaskError(f"unknown contact task {env_id!r}; the oracle runs on {sorted(TASKS)}")
+    oracle_task(env_id)
 
 
 def check_out_dir(out: Path) -> Path:
@@ -454,7 +432,7 @@ class SearchSpace:
     max_force_gain: float = 1.5
 
     @classmethod
-    def for_env(cls, env: gym.Env, task: TaskSpec) -> SearchSpace:
+    def for_env(cls, env: gym.Env, task: OracleCard) -> SearchSpace:
         layout = env.unwrapped.layout
         groups = axis_groups(env)
         first = {name: int(axes[0]) for name, axes in groups.items()}
@@ -795,7 +773,7 @@ def run_oracle(settings: OracleSettings, out: Path, log: Callable[[str], None] |
     """
     out = check_out_dir(out)
     started = time.time()
-    task = TASKS[settings.env_id]
+    task = oracle_task(settings.env_id)
     objective = settings.objectives
     env = gym.make(settings.env_id, gains=settings.gains, **dict(settings.env_kwargs))
     try:
@@ -806,7 +784,7 @@ def run_oracle(settings: OracleSettings, out: Path, log: Callable[[str], None] |
 
 
 def _run(
-    env, settings: OracleSettings, task: TaskSpec, objective: tuple[str, ...], out: Path, started: float, log
+    env, settings: OracleSettings, task: OracleCard, objective: tuple[str, ...], out: Path, started: float, log
 ) -> dict:
     layout = env.unwrapped.layout
     groups = axis_groups(env)
@@ -1090,7 +1068,6 @@ def smoke_settings(env_id: str, **overrides: Any) -> OracleSettings:
 
 __all__ = [
     "GAP_THRESHOLD",
-    "TASKS",
     "Candidate",
     "GapVerdict",
     "Grid",
@@ -1107,6 +1084,8 @@ __all__ = [
     "gap_verdict",
     "make_policy",
     "oracle_run",
+    "oracle_task",
+    "oracle_tasks",
     "parse_group_values",
     "run_oracle",
     "smoke_settings",

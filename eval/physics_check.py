@@ -22,15 +22,14 @@ from typing import Any
 import numpy as np
 
 from ..envs.action_space import GAINS_MODES
+from ..envs.task_card import task_cards
 from .response import fit_second_order
 
-ARM_IDS: tuple[str, ...] = (
-    "impedance_gym/Reach-v0",
-    "impedance_gym/Door-v0",
-    "impedance_gym/Wipe-v0",
-    "impedance_gym/PegInHole-v0",
-)
-"""The robosuite-backed ids (UnitMass-v0 has no model source: its model is exact by construction)."""
+
+def arm_ids() -> tuple[str, ...]:
+    """The ids whose task card asks for the physics check (the robosuite-backed base tasks; UnitMass has no model
+    source: its model is exact by construction)."""
+    return tuple(card.id for card in task_cards() if card.physics_check)
 
 ROBOSUITE_AIR = (1.2, 2e-5)
 """robosuite's world ``<option density viscosity>`` (kg/m³, Pa·s), which make_robosuite_env turns off."""
@@ -190,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
               f"zeta / design = {damping:.4f}")  # fmt: skip
     print("\nmax |qfrc_fluid| on the arm after one random step (N·m), robosuite's air -> as built; "
           "tau_cmd mujoco vs pinocchio over 5 steps (relative, max), robosuite's air -> as built:")  # fmt: skip
-    for env_id in ARM_IDS:
+    for env_id in arm_ids():
         before, after = fluid_torque(env_id, ROBOSUITE_AIR), fluid_torque(env_id)
         diff_before = model_source_difference(env_id, air=ROBOSUITE_AIR).max()
         diffs = {g: model_source_difference(env_id, g).max() for g in GAINS_MODES}

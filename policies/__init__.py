@@ -16,17 +16,14 @@ from .artifacts import AgentSpec, MissingCheckpointError
 from .fixed_gains import FixedGainsPolicy, FixedGainsWrapper, gain_overrides
 from .residual import ResidualWrapper
 from .rollout import EpisodeRecord, EpisodeStats, episode_seed, rollout, run_episode, run_episodes
-from .schedules import HAND_SCHEDULES, PhaseGains, PhaseSchedule, ScheduledPolicy, ScheduleParams, hand_schedule
+from .schedules import PhaseGains, PhaseSchedule, ScheduledPolicy, ScheduleParams, hand_schedule
 from .scripted import (
-    SCRIPTED_POLICIES,
     NoScriptedPolicyError,
     ScriptedPolicy,
     scripted_policy,
 )
 
 __all__ = [
-    "HAND_SCHEDULES",
-    "SCRIPTED_POLICIES",
     "Agent",
     "AgentNotFoundError",
     "AgentSpec",

@@ -78,9 +78,7 @@ class ResidualWrapper(gym.Wrapper):
         # An arm env's M bounds are multiples of its inertia_scale, which moves with the state, while the fixed
         # M* is absolute and floored: its origin is re-encoded each step, else a zero M action is not the fixed M*.
         self._relative_inertia = (
-            gain_origin == "fixed"
-            and "M" in self.layout.variable_gains
-            and hasattr(env.unwrapped, "fixed_gains_in_force")
+            gain_origin == "fixed" and "M" in self.layout.variable_gains and env.unwrapped.inertia_scale is not None
         )
         self._obs: np.ndarray | None = None
 

@@ -10,7 +10,7 @@ mode does not decode stay at the env's fixed gains.
 
 :class:`PhaseSchedule` is the schedule family of the oracle
 (:mod:`impedance_gym.eval.oracle`), both for the hand-written schedules
-(:data:`HAND_SCHEDULES`, one per task) and for the optimised ones (the same
+(each task card's ``hand_schedule``) and for the optimised ones (the same
 family, its parameters found by CMA-ES). Two phases, read from the observed
 contact force alone:
 
@@ -34,6 +34,7 @@ contact state.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
@@ -45,10 +46,8 @@ import numpy as np
 from ..control.exceptions import ImpedanceGymError
 from ..envs.action_space import ActionLayout
 from ..envs.robosuite_env import WRENCH_SCALE
+from ..envs.task_card import find_card, task_cards
 from .scripted import scripted_policy
-
-GROUP_NAMES_CARTESIAN = ("lateral", "vertical", "rotation")
-GROUP_NAMES_UNIT_MASS = ("axis",)
 
 
 class ScheduleError(ImpedanceGymError, ValueError):
@@ -281,7 +280,7 @@ class ScheduledPolicy:
         return out.astype(np.float32), None
 
 
-def _unit_mass_hand(env: gym.Env) -> ScheduleParams:
+def unit_mass_hand(env: gym.Env) -> ScheduleParams:
     """UnitMass-v0: the default gains until contact, then K* corrected onto the band's middle while outside it.
 
     Free space costs nothing to stiffness (the model is exact), so the free phase keeps the default
@@ -301,7 +300,7 @@ def _unit_mass_hand(env: gym.Env) -> ScheduleParams:
     )
 
 
-def _unit_mass_v1_hand(env: gym.Env) -> ScheduleParams:
+def unit_mass_v1_hand(env: gym.Env) -> ScheduleParams:
     """UnitMass-v1: stiff and damped in free motion (K* 3000 N/m, zeta 2: |Z| = 6860 N/m at 15 Hz rejects the
     disturbance), soft and lightly damped in contact (300 N/m, zeta 0.5: |Z| = 783 N/m passes the surface's
     vibration with a small force ripple); no force loop (the guarded press plans the goal from the contact)."""
@@ -312,7 +311,7 @@ def _unit_mass_v1_hand(env: gym.Env) -> ScheduleParams:
     )
 
 
-def _peg_hand(env: gym.Env) -> ScheduleParams:
+def peg_hand(env: gym.Env) -> ScheduleParams:
     """PegInHole-v0: stiff while aligning (the lateral target is reached despite joint friction), then laterally
     and rotationally soft at contact so the chamfer can slide the peg in, vertically moderate to push."""
     return ScheduleParams(
@@ -322,7 +321,7 @@ def _peg_hand(env: gym.Env) -> ScheduleParams:
     )
 
 
-def _peg_v1_hand(env: gym.Env) -> ScheduleParams:
+def peg_v1_hand(env: gym.Env) -> ScheduleParams:
     """PegInHole-v1: vertically stiff in free motion (the fast approach stops before the uncertain zone), laterally
     soft throughout (the chamfer aligns); at contact a force loop on K* (one correction per step, aiming at the
     middle of the seat-to-break window) holds the press on the floor wherever the hidden floor is."""
@@ -336,7 +335,7 @@ def _peg_v1_hand(env: gym.Env) -> ScheduleParams:
     )
 
 
-def _wipe_hand(env: gym.Env) -> ScheduleParams:
+def wipe_hand(env: gym.Env) -> ScheduleParams:
     """Wipe-v0: soft and well damped vertically until contact (the landing impact scales with K*z), then
     stiff laterally to track the markers and moderate vertically (the scripted wiper sets its goal from K*z)."""
     return ScheduleParams(
@@ -348,7 +347,7 @@ def _wipe_hand(env: gym.Env) -> ScheduleParams:
     )
 
 
-def _wipe_v1_hand(env: gym.Env) -> ScheduleParams:
+def wipe_v1_hand(env: gym.Env) -> ScheduleParams:
     """Wipe-v1: land at a moderate K*z (400 N/m: the landing impact is the arm's momentum, about the same at any
     K*z), then, from the first observed contact (1 N), a slow force loop on the vertical K* alone (gain 0.2 per
     step, outside 7-13 N, held while contact is lost) that finds the K*z whose spring, pressed to the unknown
@@ -368,7 +367,7 @@ def _wipe_v1_hand(env: gym.Env) -> ScheduleParams:
     )
 
 
-def _door_hand(env: gym.Env) -> ScheduleParams:
+def door_hand(env: gym.Env) -> ScheduleParams:
     """Door-v0: the default gains while reaching and hooking, then soft translation and rotation once the hand
     pulls on the handle, so arc errors of the virtual trajectory cost little force."""
     return ScheduleParams(
@@ -378,27 +377,17 @@ def _door_hand(env: gym.Env) -> ScheduleParams:
     )
 
 
-HAND_SCHEDULES: Mapping[str, Callable[[gym.Env], ScheduleParams]] = MappingProxyType(
-    {
-        "impedance_gym/UnitMass-v0": _unit_mass_hand,
-        "impedance_gym/UnitMass-v1": _unit_mass_v1_hand,
-        "impedance_gym/PegInHole-v0": _peg_hand,
-        "impedance_gym/PegInHole-v1": _peg_v1_hand,
-        "impedance_gym/Wipe-v0": _wipe_hand,
-        "impedance_gym/Wipe-v1": _wipe_v1_hand,
-        "impedance_gym/Door-v0": _door_hand,
-    }
-)
-"""Hand-written schedule of each contact task (env id -> params for an env of that task)."""
-
 
 def hand_schedule(env: gym.Env) -> ScheduleParams:
-    """The hand-written schedule of ``env``'s task.
+    """The hand-written schedule that ``env``'s task card names (its ``hand_schedule``), for ``env``.
 
     Raises:
         ScheduleError: ``"no hand-written schedule for 'x'; registered: [...]"``.
     """
     env_id = env.spec.id if env.spec is not None else None
-    if env_id not in HAND_SCHEDULES:
-        raise ScheduleError(f"no hand-written schedule for {env_id!r}; registered: {sorted(HAND_SCHEDULES)}")
-    return HAND_SCHEDULES[env_id](env)
+    card = find_card(env_id)
+    if card is None or card.hand_schedule is None:
+        registered = sorted(card.id for card in task_cards() if card.hand_schedule is not None)
+        raise ScheduleError(f"no hand-written schedule for {env_id!r}; registered: {registered}")
+    module, _, name = card.hand_schedule.partition(":")
+    return getattr(importlib.import_module(module), name)(env)

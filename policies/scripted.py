@@ -14,15 +14,14 @@ cast to float32). Baselines read the observation through the env's named slices
 (UnitMass's baseline uses the surface *estimate*, not the true surface;
 PegInHole's reads only the observation).
 
-A task plugs its baseline in with a row in :data:`SCRIPTED_POLICIES` (id ->
-``"module:Class"``, imported when asked for) and a class taking the env.
+A task plugs its baseline in with its card's ``scripted_policy`` (``"module:Class"``, imported when
+asked for; :class:`~impedance_gym.envs.task_card.TaskCard`) and a class taking the env.
 """
 
 from __future__ import annotations
 
 import importlib
 from collections.abc import Mapping
-from types import MappingProxyType
 from typing import Any
 
 import gymnasium as gym
@@ -32,20 +31,7 @@ from ..control import so3_log
 from ..control.exceptions import ImpedanceGymError
 from ..envs.peg_in_hole_v0 import POSITION_SCALE, SUCCESS_DEPTH
 from ..envs.robosuite_env import WRENCH_SCALE
-
-SCRIPTED_POLICIES: Mapping[str, str] = MappingProxyType(
-    {
-        "impedance_gym/UnitMass-v0": "impedance_gym.policies.scripted:UnitMassApproachPress",
-        "impedance_gym/UnitMass-v1": "impedance_gym.policies.scripted:UnitMassGuardedPress",
-        "impedance_gym/Reach-v0": "impedance_gym.policies.scripted:ReachPathFollower",
-        "impedance_gym/Wipe-v0": "impedance_gym.policies.scripted:WipeSweep",
-        "impedance_gym/Wipe-v1": "impedance_gym.policies.scripted:WipeNominalSweep",
-        "impedance_gym/Door-v0": "impedance_gym.policies.scripted:DoorHookAndPull",
-        "impedance_gym/PegInHole-v0": "impedance_gym.policies.scripted:PegAlignAndDescend",
-        "impedance_gym/PegInHole-v1": "impedance_gym.policies.scripted:PegAlignAndDescendV1",
-    }
-)
-"""Scripted baseline of each env id (add a row per task)."""
+from ..envs.task_card import find_card, task_cards
 
 
 class NoScriptedPolicyError(ImpedanceGymError, ValueError):
@@ -515,13 +501,15 @@ class PegAlignAndDescendV1(PegAlignAndDescend):
 
 
 def scripted_policy(env: gym.Env, **kwargs: Any) -> ScriptedPolicy:
-    """The scripted baseline registered for ``env``'s id, built on ``env`` (``kwargs`` go to its class).
+    """The scripted baseline that ``env``'s task card names, built on ``env`` (``kwargs`` go to its class).
 
     Raises:
         NoScriptedPolicyError: ``"no scripted policy for 'x'; registered: [...]"``.
     """
     env_id = env.spec.id if env.spec is not None else None
-    if env_id not in SCRIPTED_POLICIES:
-        raise NoScriptedPolicyError(f"no scripted policy for {env_id!r}; registered: {sorted(SCRIPTED_POLICIES)}")
-    module, _, name = SCRIPTED_POLICIES[env_id].partition(":")
+    card = find_card(env_id)
+    if card is None or card.scripted_policy is None:
+        registered = sorted(card.id for card in task_cards() if card.scripted_policy is not None)
+        raise NoScriptedPolicyError(f"no scripted policy for {env_id!r}; registered: {registered}")
+    module, _, name = card.scripted_policy.partition(":")
     return getattr(importlib.import_module(module), name)(env, **kwargs)

@@ -8,9 +8,9 @@ import pytest
 
 from impedance_gym.eval import campaign_report
 from impedance_gym.eval.campaign_report import (
-    CAMPAIGNS,
     CampaignReportError,
     CampaignSpec,
+    campaign_specs,
     regenerate,
     replace_section,
     section,
@@ -38,7 +38,7 @@ def _evaluation(folder: Path) -> CampaignSpec:
     table.to_csv(folder / "metrics.csv", index=False)
     summarize(table, reps=200).to_csv(folder / "summary.csv", index=False)
     return CampaignSpec(
-        env_id="impedance_gym/UnitMass-v1", agents=(AGENT,), runs=str(folder), oracle=str(folder),
+        name="t", env_id="impedance_gym/UnitMass-v1", agents=(AGENT,), runs=str(folder), oracle=str(folder),
         eval_out=str(folder), budget="a test budget", episodes=4, seeds=(20,),
     )  # fmt: skip
 
@@ -86,12 +86,12 @@ def test_regenerate_checks_the_task_and_the_markers_before_evaluating(tmp_path: 
     with pytest.raises(CampaignReportError, match="unknown campaign"):
         regenerate("NoSuchTask", results)
     with pytest.raises(CampaignReportError, match="exactly one"):
-        regenerate(next(iter(CAMPAIGNS)), results)
+        regenerate(next(iter(campaign_specs())), results)
     assert results.read_text() == "no markers here\n"
 
 
 def test_every_campaign_names_shipped_agents_and_disjoint_evaluation_seeds() -> None:
-    for task, spec in CAMPAIGNS.items():
+    for task, spec in campaign_specs().items():
         missing = [name for name in spec.agents if not (pretrained_root() / name / "config.yaml").is_file()]
         assert not missing, f"{task}: not shipped: {missing}"
         assert not {0, 1, 2} & set(spec.seeds), f"{task}: evaluation seeds overlap the oracle's (0, 1, 2)"

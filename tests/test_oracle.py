@@ -12,7 +12,6 @@ from helpers import run_cli
 import impedance_gym  # noqa: F401  (registers the envs)
 from impedance_gym.eval.oracle import (
     GAP_THRESHOLD,
-    TASKS,
     Candidate,
     Grid,
     GridError,
@@ -27,6 +26,7 @@ from impedance_gym.eval.oracle import (
     default_grid,
     fixed_candidate,
     gap_verdict,
+    oracle_task,
     parse_group_values,
     run_oracle,
     smoke_settings,
@@ -82,7 +82,7 @@ def test_a_constant_schedule_equal_to_the_fixed_gain_shows_no_gap(env):
     same = PhaseGains(K={"axis": 300.0}, damping_ratio={"axis": 1.0})
     constant = Candidate("constant schedule", "hand", schedule=ScheduleParams(free=same, contact=same))
     table, _, found = compare_candidates(
-        env, [fixed, constant], "K=300", TASKS[UNIT_MASS].headline, episodes=12, reps=200
+        env, [fixed, constant], "K=300", oracle_task(UNIT_MASS).headline, episodes=12, reps=200
     )
     assert [v.gap for v in found] == [False, False, False]
     a = table[table["label"] == "K=300"].drop(columns=["label", "kind"]).reset_index(drop=True)
@@ -111,7 +111,7 @@ def test_gap_verdict_threshold_direction_and_ci():
 
 
 def test_search_space_round_trips_the_hand_schedule(env):
-    space = SearchSpace.for_env(env, TASKS[UNIT_MASS])
+    space = SearchSpace.for_env(env, oracle_task(UNIT_MASS))
     layout = env.unwrapped.layout
     fixed = {key: np.asarray(getattr(layout.fixed, key)) for key in ("K", "damping_ratio", "M")}
     hand = hand_schedule(env)
@@ -146,7 +146,7 @@ def test_run_oracle_writes_the_run_directory_and_respects_the_budget(tmp_path):
     per_trial = settings.search_episodes * 60  # UnitMass episodes run 60 steps unless terminated early
     assert settings.search_budget <= steps["search"] < settings.search_budget + per_trial
     assert steps["evaluation"] <= 3 * settings.episodes * 60
-    assert set(results["gap"]) == set(TASKS[UNIT_MASS].headline)
+    assert set(results["gap"]) == set(oracle_task(UNIT_MASS).headline)
     saved = json.loads((tmp_path / "results.json").read_text())
     assert saved["best_schedule"] in ("hand schedule", saved["configurations"][2]["label"])
     assert "Headline table" in (tmp_path / "report.md").read_text()
@@ -214,7 +214,7 @@ def test_cli_smoke_run_prints_the_verdicts_and_writes_the_report(tmp_path):
     result = run_cli("oracle", "--env", UNIT_MASS, "--smoke", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     verdicts = [line for line in result.stdout.splitlines() if line.startswith("- ")]
-    assert [line.split(" ")[1] for line in verdicts] == list(TASKS[UNIT_MASS].headline)
+    assert [line.split(" ")[1] for line in verdicts] == list(oracle_task(UNIT_MASS).headline)
     assert all("**" not in line and (": gap." in line or ": no gap" in line) for line in verdicts)
     assert f"report: {tmp_path}/report.md" in result.stdout
     assert json.loads((tmp_path / "results.json").read_text())["settings"]["episodes_per_configuration"] == 5

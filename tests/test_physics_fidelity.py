@@ -23,8 +23,8 @@ from impedance_gym.envs import ENVIRONMENTS
 from impedance_gym.envs.action_space import GAINS_MODES
 from impedance_gym.envs.dynamics.pinocchio_model import build_pinocchio_model
 from impedance_gym.eval.physics_check import (
-    ARM_IDS,
     ROBOSUITE_AIR,
+    arm_ids,
     contact_inertia,
     model_source_difference,
     push_response,
@@ -123,7 +123,7 @@ def test_bad_spring_bounds_raise_typed_errors():
 
 
 # -- 2. fluid drag and the model sources -------------------------------------------------------------------
-@pytest.mark.parametrize("env_id", ARM_IDS)
+@pytest.mark.parametrize("env_id", arm_ids())
 def test_scenes_have_no_fluid_drag(env_id):
     env = gym.make(env_id)
     env.reset(seed=0)
@@ -264,7 +264,7 @@ def test_the_episode_length_follows_max_episode_steps(env_id):
 
 
 # -- 5. divergence and errors ------------------------------------------------------------------------------
-@pytest.mark.parametrize("env_id", ARM_IDS)
+@pytest.mark.parametrize("env_id", arm_ids())
 def test_a_value_error_in_our_code_propagates(env_id):
     """On main any ValueError in the physics step was reported as sim_unstable."""
     env = gym.make(env_id)
@@ -296,7 +296,7 @@ def _diverge(env, action_rng, prefix: int):
     raise AssertionError("a 1e9 N push did not diverge")
 
 
-@pytest.mark.parametrize("env_id", ARM_IDS)
+@pytest.mark.parametrize("env_id", arm_ids())
 def test_ee_wrench_is_fresh_on_a_diverged_step(env_id):
     env = gym.make(env_id)
     env.reset(seed=0)

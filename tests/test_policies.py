@@ -10,8 +10,8 @@ import pytest
 from helpers import RandomPolicy
 
 import impedance_gym.policies as policies
+from impedance_gym.envs import task_cards
 from impedance_gym.policies import (
-    SCRIPTED_POLICIES,
     AgentNotFoundError,
     FixedGainsPolicy,
     FixedGainsWrapper,
@@ -56,8 +56,9 @@ def run_dir(tmp_path_factory):
 def test_every_registered_baseline_names_an_importable_class():
     import importlib
 
-    assert set(SCRIPTED_POLICIES) >= {UNIT_MASS, "impedance_gym/Reach-v0"}
-    for entry in SCRIPTED_POLICIES.values():
+    entries = {card.id: card.scripted_policy for card in task_cards() if card.scripted_policy is not None}
+    assert set(entries) >= {UNIT_MASS, "impedance_gym/Reach-v0"}
+    for entry in entries.values():
         module, _, name = entry.partition(":")
         assert issubclass(getattr(importlib.import_module(module), name), policies.ScriptedPolicy)
 

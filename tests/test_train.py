@@ -17,7 +17,7 @@ import yaml
 from helpers import RandomPolicy, run_cli
 
 import impedance_gym.policies as policies
-from impedance_gym.envs import ENVIRONMENTS
+from impedance_gym.envs import ENVIRONMENTS, TaskCard, register_task, unregister_task
 from impedance_gym.policies.artifacts import algo_class, env_wrappers, read_snapshot
 from impedance_gym.train import config as config_module
 from impedance_gym.train.algos import algo_kwargs, normalize_kwargs
@@ -121,13 +121,16 @@ def test_bad_input_raises_typed_errors_with_exact_messages(monkeypatch):
     with pytest.raises(InvalidHyperparamsError, match=r"^steps must be an integer >= 1, got 0$"):
         resolve_config(UNIT_MASS, "ppo", steps=0)
     # An env registered without a YAML for this algorithm (as a new task is before its author adds one).
-    monkeypatch.setattr(config_module, "env_ids", lambda: (UNIT_MASS, "impedance_gym/NoYaml-v0"))
-    with pytest.raises(
-        HyperparamsNotFoundError,
-        match=r"^no hyperparameters for sac on impedance_gym/NoYaml-v0: "
-        r"looked for .*hyperparams/NoYaml-v0/sac\.yml$",
-    ) as error:
-        resolve_config("impedance_gym/NoYaml-v0", "sac")
+    register_task(TaskCard("impedance_gym/NoYaml-v0", "impedance_gym.envs.unit_mass_v0:UnitMassEnv", 10, "numpy"))
+    try:
+        with pytest.raises(
+            HyperparamsNotFoundError,
+            match=r"^no hyperparameters for sac on impedance_gym/NoYaml-v0: "
+            r"looked for .*hyperparams/NoYaml-v0/sac\.yml$",
+        ) as error:
+            resolve_config("impedance_gym/NoYaml-v0", "sac")
+    finally:
+        unregister_task("impedance_gym/NoYaml-v0")
     assert isinstance(error.value, FileNotFoundError)
 
 

@@ -32,7 +32,7 @@ from typing import Any
 
 import yaml
 
-from ..envs import ENVIRONMENTS
+from ..envs import task_card, task_cards
 from ..envs.action_space import GAINS_MODES
 from ..policies.artifacts import ALGOS
 from .exceptions import (
@@ -146,8 +146,9 @@ def check_threads(settings: RunSettings) -> RunSettings:
 
 
 def env_ids() -> tuple[str, ...]:
-    """Every id impedance_gym registers."""
-    return tuple(row.id for row in ENVIRONMENTS)
+    """Every id with a registered task card (the shipped ones and any :func:`~impedance_gym.envs.register_task`
+    added)."""
+    return tuple(card.id for card in task_cards())
 
 
 def check_env_id(env_id: str) -> str:
@@ -177,8 +178,10 @@ def env_name(env_id: str) -> str:
 
 
 def hyperparams_path(env_id: str, algo: str) -> str:
-    """Where the YAML for ``env_id`` and ``algo`` is looked for, relative to the ``impedance_gym.train`` package."""
-    return f"{HYPERPARAMS_DIR}/{env_name(env_id)}/{algo}.yml"
+    """Where the YAML for ``env_id`` and ``algo`` is looked for: relative to the ``impedance_gym.train`` package
+    (``hyperparams/<folder>/<algo>.yml``, the folder from the task card), or absolute for a card that gives one."""
+    folder = task_card(env_id).hyperparams_folder
+    return f"{folder if os.path.isabs(folder) else f'{HYPERPARAMS_DIR}/{folder}'}/{algo}.yml"
 
 
 def read_hyperparams_file(env_id: str, algo: str) -> tuple[dict[str, Any], dict[str, Any], str]:
@@ -190,9 +193,7 @@ def read_hyperparams_file(env_id: str, algo: str) -> tuple[dict[str, Any], dict[
         InvalidHyperparamsError: the file is not a mapping with a ``hyperparams`` section.
     """
     env_id, algo = check_env_id(env_id), check_algo(algo)
-    resource = resources.files("impedance_gym.train")
-    for part in hyperparams_path(env_id, algo).split("/"):
-        resource = resource.joinpath(part)
+    resource = hyperparams_folder(env_id).joinpath(f"{algo}.yml")
     location = str(resource)
     if not resource.is_file():
         raise HyperparamsNotFoundError(env_id, algo, location)
@@ -220,8 +221,12 @@ def _load_yaml(resource: Any, location: str) -> dict[str, Any]:
 
 
 def hyperparams_folder(env_id: str) -> Any:
-    """The folder (an ``importlib.resources`` Traversable) of the shipped YAMLs of ``env_id``."""
-    return resources.files("impedance_gym.train").joinpath(HYPERPARAMS_DIR).joinpath(env_name(env_id))
+    """The folder of ``env_id``'s YAMLs, from its task card: an ``importlib.resources`` Traversable inside the
+    package, or a :class:`~pathlib.Path` for a card that gives an absolute folder."""
+    folder = task_card(env_id).hyperparams_folder
+    if os.path.isabs(folder):
+        return Path(folder)
+    return resources.files("impedance_gym.train").joinpath(HYPERPARAMS_DIR).joinpath(folder)
 
 
 def default_algo(env_id: str) -> str:

@@ -11,18 +11,16 @@ per-env YAMLs ``impedance-gym train`` reads, so nothing is written twice::
 
 from __future__ import annotations
 
-from importlib import resources
 from typing import Any
 
-from .config import HYPERPARAMS_DIR, check_algo, env_ids, env_name, read_hyperparams_file
+from .config import check_algo, env_ids, hyperparams_folder, read_hyperparams_file
 
 
 def zoo_hyperparams(algo: str) -> dict[str, dict[str, Any]]:
     """``{env id: rl-zoo3 entry}`` for every env with a YAML for ``algo``."""
     algo = check_algo(algo)
-    folder = resources.files("impedance_gym.train").joinpath(HYPERPARAMS_DIR)
     return {
         env_id: read_hyperparams_file(env_id, algo)[0]
         for env_id in env_ids()
-        if folder.joinpath(env_name(env_id)).joinpath(f"{algo}.yml").is_file()
+        if hyperparams_folder(env_id).joinpath(f"{algo}.yml").is_file()
     }
