@@ -10,8 +10,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import impedance_gym  # noqa: F401  (registers the ids)
-from impedance_gym.envs.tasks import SHIPPED_TASKS
 from impedance_gym.envs.action_space import GAINS_MODES
+from impedance_gym.envs.tasks import SHIPPED_TASKS
 
 ROBOSUITE_IDS = [card.id for card in SHIPPED_TASKS if card.backend == "robosuite"]
 INFO_KEYS = {"ee_pos", "ee_quat", "ee_wrench", "contact_wrench", "K", "B", "M", "tau_cmd", "is_success", "sim_unstable"}
