@@ -83,6 +83,9 @@ class RunSettings:
             own numpy-batched VectorEnv, for ids that register one: UnitMass-v0).
         processes: with ``vec_env: sharded``, the processes that step envs, this one included; at most the
             CPUs this process may run on and at most ``n_envs``.
+        demo_episodes: episodes of the task's scripted baseline at the fixed gains put in the replay buffer
+            before learning (off-policy algorithms; 0: none; :mod:`~impedance_gym.train.demonstrations`).
+        demo_ratio: the share of each batch drawn from those demonstrations (RLPD: 0.5).
     """
 
     eval_freq: int = 10_000
@@ -93,9 +96,11 @@ class RunSettings:
     device: str = "cpu"
     vec_env: str = "subproc"
     processes: int = 2
+    demo_episodes: int = 0
+    demo_ratio: float = 0.5
 
     def __post_init__(self) -> None:
-        for field in ("eval_freq", "checkpoint_freq"):
+        for field in ("eval_freq", "checkpoint_freq", "demo_episodes"):
             _check_int(field, getattr(self, field), minimum=0)
         for field in ("n_eval_episodes", "keep_checkpoints", "torch_threads", "processes"):
             _check_int(field, getattr(self, field), minimum=1)
@@ -103,6 +108,9 @@ class RunSettings:
             raise InvalidHyperparamsError(f"run setting device must be a string, got {self.device!r}")
         if self.vec_env not in VEC_ENVS:
             raise InvalidHyperparamsError(f"run setting vec_env must be one of {list(VEC_ENVS)}, got {self.vec_env!r}")
+        ratio = self.demo_ratio
+        if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not 0.0 <= ratio <= 1.0:
+            raise InvalidHyperparamsError(f"run setting demo_ratio must be a number in [0, 1], got {ratio!r}")
 
     @classmethod
     def from_mapping(cls, spec: Mapping[str, Any] | None, where: str) -> RunSettings:
@@ -342,6 +350,12 @@ def resolve_config(
         raise InvalidHyperparamsError(
             f"{location}: vec_env 'sharded' with processes={settings.processes} needs n_envs >= processes, got {n_envs}"
         )
+    if settings.demo_episodes:
+        if algo == "ppo":
+            raise InvalidHyperparamsError(f"{location}: demo_episodes needs an off-policy algorithm, not ppo")
+        from .demonstrations import check_demonstration_source
+
+        check_demonstration_source(env_id)  # before any env is built
     return TrainConfig(
         env_id=env_id,
         algo=algo,

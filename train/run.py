@@ -293,9 +293,37 @@ def _build_model(config: TrainConfig, venv: Any, layout: RunLayout, pointer: dic
             model.load_replay_buffer(layout.checkpoints / files["replay_buffer"])
         return model
     kwargs = algo_kwargs(config.hyperparams, venv.action_space)
+    if config.run.demo_episodes:
+        from .demonstrations import DemoReplayBuffer
+
+        kwargs["replay_buffer_class"] = DemoReplayBuffer
+        kwargs["replay_buffer_kwargs"] = {**kwargs.get("replay_buffer_kwargs", {}), "demo_ratio": config.run.demo_ratio}
     try:
-        return cls(env=venv, seed=config.seed, **common, **kwargs)
+        model = cls(env=venv, seed=config.seed, **common, **kwargs)
     except TypeError as error:
         raise InvalidHyperparamsError(
             f"{config.algo} rejects a hyperparameter (from {config.hyperparams_file} or its overrides): {error}"
         ) from error
+    if config.run.demo_episodes:
+        _seed_demonstrations(config, model)
+    return model
+
+
+DEMO_SEED = 70
+"""Demonstration episode i is reset with ``episode_seed(DEMO_SEED, i)``: every agent of a task, of either side and
+any training seed, gets the same demonstrations, on seeds disjoint from the oracle's (0-2) and the evaluations'."""
+
+
+def _seed_demonstrations(config: TrainConfig, model: Any) -> None:
+    """Put ``config.run.demo_episodes`` demonstration episodes in ``model``'s replay buffer (a fresh run; a resumed
+    run loads its buffer, demonstrations included)."""
+    from ..policies.rollout import episode_seed
+    from .demonstrations import collect_demonstrations
+    from .envs import env_factory
+
+    env = env_factory(config, None)()
+    try:
+        seeds = [episode_seed(DEMO_SEED, i) for i in range(config.run.demo_episodes)]
+        model.replay_buffer.add_demonstrations(collect_demonstrations(env, config.run.demo_episodes, seeds))
+    finally:
+        env.close()
