@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 QUIET_HINT = "(robosuite's start-up warnings are hidden; IMPEDANCE_GYM_ROBOSUITE_WARNINGS=1 shows them)"
 
@@ -109,7 +110,7 @@ def _demo(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     if args.step_response:
-        from .eval.step_response_demo import run_demo as run_step_response
+        from .eval.physics.step_response_demo import run_demo as run_step_response
 
         run_step_response(out_dir=args.out, seconds=args.seconds, inertias=tuple(args.inertia))
         return 0
@@ -120,8 +121,8 @@ def _demo(args: argparse.Namespace) -> int:
     problem = _env_problem(args.env)
     if problem:
         return _fail("demo", problem)
-    from .eval.demo import NoShippedAgentError, demo_configurations, run_demo
-    from .eval.report import OutputError, check_output
+    from .eval.campaign.demo import NoShippedAgentError, demo_configurations, run_demo
+    from .eval.report.output import OutputError, check_output
 
     try:
         configs = demo_configurations(args.env, args.level)  # fails before any rollout
@@ -195,7 +196,7 @@ def _guard_problem(args: argparse.Namespace) -> str:
     """Why --guard cannot run on --env ("" when it can, or without --guard)."""
     if not args.guard:
         return ""
-    from .eval.guard import guard_problem
+    from .eval.report.guard import guard_problem
 
     return guard_problem(args.env)
 
@@ -225,7 +226,8 @@ def _eval(args: argparse.Namespace) -> int:
     )  # fmt: skip
     if problem:
         return _fail("eval", problem)
-    from .eval.report import OutputError, check_output, run_eval
+    from .eval.report.output import OutputError, check_output
+    from .eval.report.pipeline import run_eval
 
     try:
         check_output(args.out, args.overwrite)
@@ -262,7 +264,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _oracle_problem(args: argparse.Namespace) -> str:
     """Why an --oracle run cannot be read or was on another env ("" when all can)."""
-    from .eval.compare import oracle_configurations
+    from .eval.configs.configuration import oracle_configurations
     from .eval.oracle import OracleError
 
     for run_dir in args.oracle:
@@ -338,6 +340,132 @@ def _oracle(args: argparse.Namespace) -> int:
         print("-", sentence.replace("**", ""))
     print(f"env steps: {results['settings']['env_steps']}")
     print(f"report: {args.out}/report.md, {args.out}/report.html")
+    return 0
+
+
+def _campaign_report(args: argparse.Namespace) -> int:
+    import time
+
+    from tqdm.auto import tqdm
+
+    from .eval.campaign.report import regenerate
+    from .eval.errors import OracleError
+
+    started = time.perf_counter()
+    try:
+        path = regenerate(
+            args.task, args.results, args.re_eval, progress=None,
+            on_done=lambda label, records: tqdm.write(_finished_line(label, records, started)),
+        )  # fmt: skip
+    except OracleError as error:  # CampaignReportError, CampaignError: an unknown campaign, markers, a failed eval
+        return _fail("campaign-report", str(error))
+    print(f"wrote {path}")
+    return 0
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from .eval.campaign.curves import plot_campaign
+    from .eval.errors import OracleError
+
+    try:
+        drawn = plot_campaign(args.runs, args.oracle, args.png, args.metric, args.title)
+    except OracleError as error:  # CampaignError: no runs, a bad metric; no oracle run there
+        return _fail("campaign", str(error))
+    for gains, seeds in drawn["curves"].items():
+        finals = [values[args.metric][-1] for values in seeds.values()]
+        print(f"{gains}: final {args.metric} per seed {[round(v, 3) for v in finals]}")
+    print(f"wrote {args.png}")
+    return 0
+
+
+def _paired(args: argparse.Namespace) -> int:
+    from .eval.errors import OracleError
+    from .eval.stats.paired import paired_report
+
+    try:
+        print(paired_report(args.eval, args.reference, args.metric, args.reps))
+    except OracleError as error:  # PairingError: no metrics.csv, no single reference; an unknown metric
+        return _fail("paired", str(error))
+    return 0
+
+
+def _physics_check(args: argparse.Namespace) -> int:
+    from .eval.physics.check import print_report
+
+    print_report()
+    return 0
+
+
+def _noise_probe(args: argparse.Namespace) -> int:
+    import itertools
+
+    from .control.exceptions import ImpedanceGymError
+    from .eval.physics.noise_probe import check_probe, probe
+
+    problem = _env_problem(args.env)
+    if problem:
+        return _fail("noise-probe", problem)
+    try:
+        for std, on in itertools.product(args.std, args.on):
+            check_probe(std, on, args.episodes)  # before the table's first line
+        print("| residual_scale | std | noise on | broken | success | mean length |\n|---|---|---|---|---|---|")
+        for scale, std, on in itertools.product(args.residual_scale, args.std, args.on):
+            cell = probe(
+                args.env, gains=args.gains, residual_scale=scale, std=std, on=on, episodes=args.episodes,
+                seed=args.seed, env_kwargs=dict(args.env_kwargs),
+            )  # fmt: skip
+            print(
+                f"| {scale:g} | {std:g} | {on} | {cell.broken}/{cell.episodes} | {cell.success}/{cell.episodes} "
+                f"| {cell.mean_length:.0f} |",
+                flush=True,
+            )
+    except (ImpedanceGymError, ValueError) as error:  # the probe's, the residual wrapper's and the env's own
+        return _fail("noise-probe", str(error))
+    return 0
+
+
+def _curves(args: argparse.Namespace) -> int:
+    import json
+
+    from .train.curves import plot_curves, read_curves, write_curve
+
+    if args.plot:
+        if args.png is None:
+            return _fail("curves", "--plot needs --png (the figure to write)")
+        plot_curves(read_curves(args.plot), args.png, args.title)
+        return 0
+    if args.env is None or args.out is None:
+        return _fail("curves", "give --env and --out (or --plot FILE ... --png FILE)")
+    from .train.config import resolve_config
+    from .train.exceptions import TrainingError
+
+    run = {"eval_freq": 0, "checkpoint_freq": 0}
+    if args.vec_env:
+        run["vec_env"] = args.vec_env
+    try:
+        hyperparams = json.loads(args.hyperparams)
+        config = resolve_config(
+            args.env, args.algo, args.gains, args.seed, n_envs=args.n_envs, hyperparams=hyperparams, run=run
+        )
+    except json.JSONDecodeError as error:
+        return _fail("curves", f"--hyperparams must be a JSON object: {error}")
+    except TrainingError as error:  # an unknown env, algorithm or gains mode; no hyperparameter YAML
+        return _fail("curves", str(error))
+    for row in write_curve(config, args.out, args.seconds, args.every, args.episodes, args.label):
+        print(json.dumps(row), flush=True)
+    return 0
+
+
+def _gain_limits(args: argparse.Namespace) -> int:
+    problem = _env_problem(args.env)
+    if problem:
+        return _fail("gain-limits", problem)
+    from .envs.gain_limits import NoRobotLoadsError, print_report
+
+    try:
+        print_report(args.robots, args.env, args.seeds)
+    except NoRobotLoadsError as error:
+        return _fail("gain-limits", str(error))
     return 0
 
 
@@ -418,15 +546,139 @@ def _add_robustness_arguments(evaluation: argparse.ArgumentParser) -> None:
 
 
 DEMO_EPISODES = 60
-"""Default of ``demo --episodes`` (the same as impedance_gym.eval.demo.DEMO_EPISODES; a test checks it)."""
+"""Default of ``demo --episodes`` (the same as impedance_gym.eval.campaign.demo.DEMO_EPISODES; a test checks it)."""
 DEMO_ENV = "impedance_gym/UnitMass-v1"
-"""Default of ``demo --env`` (the same as impedance_gym.eval.demo.DEMO_ENV; a test checks it). Kept here so that
-``--help`` does not import robosuite."""
+"""Default of ``demo --env`` (the same as impedance_gym.eval.campaign.demo.DEMO_ENV; a test checks it). Kept here so
+that ``--help`` does not import robosuite."""
 
 
 def _add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="rollout processes (default: %(default)s)")
     parser.add_argument("--overwrite", action="store_true", help="replace a run already in --out (else refused)")
+
+
+GAIN_LIMIT_ROBOTS = ("Panda", "Sawyer", "IIWA", "UR5e", "Kinova3")
+"""Default of ``gain-limits --robots`` (impedance_gym.envs.gain_limits.ROBOTS; a test checks it), kept here so that
+``--help`` does not import robosuite."""
+NOISE_TARGETS = ("all", "trajectory", "gains")
+"""Choices of ``noise-probe --on`` (impedance_gym.eval.physics.noise_probe.NOISE_TARGETS; a test checks it)."""
+
+
+def _add_tool_commands(commands: argparse._SubParsersAction) -> None:
+    """The subcommands that regenerate documented figures and tables, and the measurement tools."""
+    from .train.command import key_value
+
+    report = commands.add_parser(
+        "campaign-report",
+        help="regenerate one campaign's section of docs/results.md (its eval, table and figures)",
+        description="Regenerate TASK's campaign section of the results file: run the campaign's impedance-gym eval "
+        "(shipped agents, the oracle's best fixed gains and best schedule, the scripted baseline) unless its output "
+        "folder already holds one, then write the section between '<!-- campaign-report TASK -->' and "
+        "'<!-- /campaign-report TASK -->' (budget, commands, headline metrics with 95 % CIs, paired differences "
+        "against the best fixed gains, the share of the oracle's gap each closes) and draw its three figures "
+        "beside the results file. It needs the campaign's training runs and oracle run on disk. TASK is a "
+        "campaign name on a task card (e.g. unitmass_v1_2M, peginhole_v1_res005, wipe_v1_res005).",
+    )
+    report.add_argument("task", metavar="TASK", help="a campaign name on a task card")
+    report.add_argument("--results", default="docs/results.md", help="the results file (default: %(default)s)")
+    report.add_argument("--re-eval", action="store_true", help="run the evaluation again even if it exists")
+    report.set_defaults(handler=_campaign_report)
+
+    campaign = commands.add_parser(
+        "campaign",
+        help="a campaign's learning curves (learned against fixed gains) beside its oracle's lines",
+        description="Draw the training evaluations of every <gains>_seed<S> run under --runs (RUNS/<gains>_seed<S>/"
+        "eval/evaluations.npz) as learning curves per gains mode, the mean over seeds and each seed thin, with the "
+        "oracle run's best fixed gains and best schedule as horizontal lines at their evaluation means.",
+    )
+    campaign.add_argument("--runs", required=True, help="the campaign's train --out folder (<gains>_seed<S>/ runs)")
+    campaign.add_argument("--oracle", default=None, help="the task's oracle run folder (its lines); optional")
+    campaign.add_argument("--metric", default="success", help="success or return (default: %(default)s)")
+    campaign.add_argument("--png", required=True, help="output figure")
+    campaign.add_argument("--title", default="")
+    campaign.set_defaults(handler=_campaign)
+
+    paired = commands.add_parser(
+        "paired",
+        help="paired differences of an eval's configurations against one reference, as a markdown table",
+        description="Pair every configuration of an impedance-gym eval run with the reference on the same episodes "
+        "(seed, episode) and print the mean difference other - reference with its 95 % bootstrap CI (bold: the "
+        "CI excludes 0), from EVAL/metrics.csv.",
+    )
+    paired.add_argument("--eval", required=True, help="an impedance-gym eval --out folder (its metrics.csv)")
+    paired.add_argument("--reference", required=True, help="the start of the reference configuration's label")
+    paired.add_argument("--metric", default="success", help="a metric column of metrics.csv (default: success)")
+    paired.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default: %(default)s)")
+    paired.set_defaults(handler=_paired)
+
+    physics = commands.add_parser(
+        "physics-check",
+        help="measure the arm envs' physics against the design (the numbers of docs/physics.md; minutes)",
+        description="Print, for the arm envs (Panda): the steady deflection under a constant push against F/K* and "
+        "the fitted ringing frequency and damping ratio against the design (Reach-v0); MuJoCo's fluid forces "
+        "with robosuite's air and as built, and the tau_cmd difference of the mujoco and pinocchio model sources; "
+        "the translational M* in force in contact at both ends of the inertia action (Wipe-v0, PegInHole-v0).",
+    )
+    physics.set_defaults(handler=_physics_check)
+
+    noise = commands.add_parser(
+        "noise-probe",
+        help="how much exploration noise a fragile task survives: noise on a residual agent's zero action",
+        description="Play the residual agent's all-zero action (the scripted baseline at the env's fixed gains) "
+        "plus Gaussian noise of standard deviation --std (unit action coordinates) on the trajectory slice, the "
+        "gains slices or all, and count the episodes that break the part and those that succeed, one table row "
+        "per (residual scale, std, target). Episode i is reset with seed --seed + i and draws its noise from "
+        "numpy.random.default_rng(seed + i).",
+    )
+    noise.add_argument("--env", required=True, metavar="ID")
+    noise.add_argument("--gains", default="variable_kd", help="gains mode (default: %(default)s)")
+    noise.add_argument(
+        "--env-kwargs", nargs="+", type=key_value, default=[], metavar="KEY=VALUE", help="gym.make keyword "
+        "arguments, values read as YAML",
+    )  # fmt: skip
+    noise.add_argument("--residual-scale", type=float, nargs="+", default=[0.2], help="(default: %(default)s)")
+    noise.add_argument("--std", type=float, nargs="+", default=[0.22, 0.05], help="(default: %(default)s)")
+    noise.add_argument("--on", nargs="+", choices=NOISE_TARGETS, default=["all"], help="(default: %(default)s)")
+    noise.add_argument("--episodes", type=int, default=30, help="episodes per cell (default: %(default)s)")
+    noise.add_argument("--seed", type=int, default=5000, help="seed of episode 0 (default: %(default)s)")
+    noise.set_defaults(handler=_noise_probe)
+
+    curves = commands.add_parser(
+        "curves",
+        help="a learning curve against training wall-clock (or --plot several)",
+        description="Train one configuration for --seconds of wall-clock and evaluate the deterministic policy on "
+        "the same --episodes episodes every --every seconds (evaluation time not counted), writing the curve to "
+        "--out as JSON; or, with --plot A.json B.json ..., draw those curves on one figure (--png).",
+    )
+    curves.add_argument("--env", metavar="ID")
+    curves.add_argument("--algo", default=None, help="default: the env's default algorithm")
+    curves.add_argument("--gains", default="variable_kd", help="(default: %(default)s)")
+    curves.add_argument("--seed", type=int, default=0)
+    curves.add_argument("--seconds", type=float, default=600.0, help="training wall-clock (default: %(default)s)")
+    curves.add_argument("--every", type=float, default=60.0, help="seconds between evaluations (default: %(default)s)")
+    curves.add_argument("--episodes", type=int, default=10, help="episodes per evaluation (default: %(default)s)")
+    curves.add_argument("--hyperparams", default="{}", help="JSON dict of overrides")
+    curves.add_argument("--n-envs", type=int, default=None)
+    curves.add_argument("--vec-env", default=None)
+    curves.add_argument("--label", default=None)
+    curves.add_argument("--out", type=Path, help="the curve's JSON file")
+    curves.add_argument("--plot", nargs="+", type=Path, help="curve JSON files to draw instead of training")
+    curves.add_argument("--png", type=Path, help="--plot: the figure")
+    curves.add_argument("--title", default="")
+    curves.set_defaults(handler=_curves)
+
+    limits = commands.add_parser(
+        "gain-limits",
+        help="per-robot gain limits and the inertia floor they meet (the tables of docs/stability.md)",
+        description="For each robosuite arm that loads: the eigenvalue range of its own inertia at --env's start "
+        "pose over --seeds resets, the coupling that sets where the inertia floor raises a relative M*, and the "
+        "part of the default ratio bounds the floor leaves the inertia action; with the default bounds and rate "
+        "limits.",
+    )
+    limits.add_argument("--robots", nargs="+", default=list(GAIN_LIMIT_ROBOTS), help="(default: %(default)s)")
+    limits.add_argument("--env", default="impedance_gym/Reach-v0", help="env whose start pose is measured")
+    limits.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="(default: %(default)s)")
+    limits.set_defaults(handler=_gain_limits)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -627,6 +879,7 @@ def build_parser() -> argparse.ArgumentParser:
     oracle.add_argument("--smoke", action="store_true", help="a tiny setting for a first look (not for figures)")
     oracle.add_argument("--out", default="runs/oracle", help="run directory (default: %(default)s)")
     oracle.set_defaults(handler=_oracle)
+    _add_tool_commands(commands)
     return parser
 
 

@@ -1,6 +1,6 @@
 """Per-robot gain limits: the default bounds and rate limits, and the inertia floor they meet on each arm.
 
-``python -m impedance_gym.envs.gain_limits`` prints the tables of
+``impedance-gym gain-limits`` (:func:`print_report`) prints the tables of
 ``docs/stability.md`` (measured, not typed in): for each robosuite arm that
 loads, the eigenvalue range of its own inertia at the start pose (Lambda in
 Cartesian space, M(q) in joint space) over a few seeded resets; the coupling
@@ -12,7 +12,6 @@ the floor leaves the inertia action.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 from collections.abc import Sequence
@@ -21,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import operational_space_inertia
+from ..control.exceptions import ImpedanceGymError
 from ..control.stability import DEFAULT_INERTIA_FLOOR
 from .action_space import DEFAULT_GAIN_RATE_LIMIT, GAIN_KEYS
 from .robosuite_env import CARTESIAN_BOUNDS, CARTESIAN_FIXED, INERTIA_RATIO_BOUNDS, JOINT_BOUNDS, JOINT_FIXED
@@ -29,6 +29,10 @@ INERTIA_HIGH = INERTIA_RATIO_BOUNDS[1]
 
 ROBOTS: tuple[str, ...] = ("Panda", "Sawyer", "IIWA", "UR5e", "Kinova3")
 """robosuite 1.5.2's single arms (all five load here)."""
+
+
+class NoRobotLoadsError(ImpedanceGymError, ValueError):
+    """None of the robots asked for loads (each one's reason is printed)."""
 
 
 @dataclass(frozen=True)
@@ -184,24 +188,25 @@ def decay_table(own: InertiaRange, control_freq: float = 20.0) -> str:
     return "\n".join(rows)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m impedance_gym.envs.gain_limits", description=__doc__)
-    parser.add_argument("--robots", nargs="+", default=list(ROBOTS))
-    parser.add_argument("--env", default="impedance_gym/Reach-v0", help="env whose start pose is measured")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    args = parser.parse_args(argv)
+def print_report(
+    robots: Sequence[str] = ROBOTS, env_id: str = "impedance_gym/Reach-v0", seeds: Sequence[int] = (0, 1, 2)
+) -> None:
+    """Print the tables of ``docs/stability.md`` for ``robots`` at ``env_id``'s start pose after each seed's reset.
+
+    A robot robosuite cannot build here is reported on its own line, not fatal.
+
+    Raises:
+        NoRobotLoadsError: none of ``robots`` loads (raised before any table is printed).
+    """
     ranges = []
-    for robot in args.robots:
+    for robot in robots:
         try:
-            ranges.append(measure_inertia(robot, args.env, args.seeds))
+            ranges.append(measure_inertia(robot, env_id, seeds))
         except Exception as error:  # a robot robosuite cannot build here is reported, not fatal
             print(f"{robot}: does not load ({type(error).__name__}: {error})")
+    if not ranges:
+        raise NoRobotLoadsError(f"none of the robots {list(robots)} loads")
     print(defaults_table(), end="\n\n")
-    print(f"Start pose of {args.env}, seeds {args.seeds}, inertia floor ratio {DEFAULT_INERTIA_FLOOR}:\n")
+    print(f"Start pose of {env_id}, seeds {list(seeds)}, inertia floor ratio {DEFAULT_INERTIA_FLOOR}:\n")
     print(robot_table(ranges), end="\n\n")
     print(decay_table(ranges[0]))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

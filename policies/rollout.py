@@ -4,7 +4,7 @@ Every evaluation in the package runs episodes through :func:`rollout` (or
 :func:`run_episode` for one): ``impedance-gym eval`` and ``demo``, the videos,
 the training evaluation (:class:`impedance_gym.train.callbacks.EvaluationCallback`)
 and :func:`run_episodes`. Each episode becomes one :class:`EpisodeRecord`: the
-per-step arrays every metric of :mod:`impedance_gym.eval.metrics` is computed from.
+per-step arrays every metric of :mod:`impedance_gym.eval.stats.metrics` is computed from.
 
 Seeding rule (:func:`episode_seed`): episode ``i`` of seed ``s`` is reset with
 seed ``SEED_STRIDE * s + i`` (``SEED_STRIDE = 1000``), so two policies run with

@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from impedance_gym.eval.campaign import CampaignError, main, oracle_levels, plot_campaign, training_curves
+from impedance_gym.cli import main
+from impedance_gym.eval.campaign.curves import CampaignError, oracle_levels, plot_campaign, training_curves
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -70,6 +71,5 @@ def test_bad_input_gives_typed_errors(tmp_path, capsys):
         training_curves(tmp_path, "energy")
     with pytest.raises(CampaignError, match=r"^no training evaluations under '.*empty' \(<gains>_seed<S>"):
         training_curves(tmp_path / "empty")
-    with pytest.raises(SystemExit) as exit_info:
-        main(["--runs", str(tmp_path / "empty"), "--png", str(tmp_path / "x.png")])
-    assert exit_info.value.code == 2 and "no training evaluations under" in capsys.readouterr().err
+    assert main(["campaign", "--runs", str(tmp_path / "empty"), "--png", str(tmp_path / "x.png")]) == 2
+    assert capsys.readouterr().err.startswith("impedance-gym campaign: no training evaluations under")

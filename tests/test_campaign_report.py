@@ -6,8 +6,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from impedance_gym.eval import campaign_report
-from impedance_gym.eval.campaign_report import (
+from impedance_gym.eval.campaign import report as campaign_report
+from impedance_gym.eval.campaign.report import (
     CampaignReportError,
     CampaignSpec,
     campaign_specs,
@@ -15,7 +15,7 @@ from impedance_gym.eval.campaign_report import (
     replace_section,
     section,
 )
-from impedance_gym.eval.statistics import summarize
+from impedance_gym.eval.stats.statistics import summarize
 from impedance_gym.policies.artifacts import pretrained_root
 
 AGENT = "unitmass_v1_ppo_variable_kd_seed2_2M"  # a shipped agent: the section lists its command.txt
@@ -82,7 +82,9 @@ def test_replace_section_rewrites_between_the_markers_only() -> None:
 def test_regenerate_checks_the_task_and_the_markers_before_evaluating(tmp_path: Path, monkeypatch) -> None:
     results = tmp_path / "results.md"
     results.write_text("no markers here\n")
-    monkeypatch.setattr("impedance_gym.cli.main", lambda argv: pytest.fail("the evaluation ran"))
+    monkeypatch.setattr(
+        "impedance_gym.eval.campaign.report.run_eval", lambda **kwargs: pytest.fail("the evaluation ran")
+    )
     with pytest.raises(CampaignReportError, match="unknown campaign"):
         regenerate("NoSuchTask", results)
     with pytest.raises(CampaignReportError, match="exactly one"):

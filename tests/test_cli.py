@@ -20,20 +20,21 @@ def test_help_lists_every_subcommand():
 
     help_text = build_parser().format_help()
     # the subcommand rows ("    eval    compare learned gains ..."), not words such as "evaluate" in the prose
-    listed = re.findall(r"^ {4}(\w+) {2,}\S", help_text, flags=re.MULTILINE)
-    assert listed == ["demo", "bench", "train", "eval", "oracle"]
+    listed = re.findall(r"^ {4}([\w-]+)(?: {2,}\S|\n {10,}\S)", help_text, flags=re.MULTILINE)
+    assert listed == ["demo", "bench", "train", "eval", "oracle", "campaign-report", "campaign", "paired",
+                      "physics-check", "noise-probe", "curves", "gain-limits"]  # fmt: skip
 
 
 def test_demo_defaults_match_the_module():
     from impedance_gym.cli import DEMO_ENV, DEMO_EPISODES
-    from impedance_gym.eval.demo import DEMO_ENV as MODULE_ENV
-    from impedance_gym.eval.demo import DEMO_EPISODES as MODULE_DEFAULT
+    from impedance_gym.eval.campaign.demo import DEMO_ENV as MODULE_ENV
+    from impedance_gym.eval.campaign.demo import DEMO_EPISODES as MODULE_DEFAULT
 
     assert (DEMO_EPISODES, DEMO_ENV) == (MODULE_DEFAULT, MODULE_ENV)
 
 
 def test_demo_pairs_the_learned_agent_with_a_fixed_agent_of_its_budget():
-    from impedance_gym.eval.demo import pick_agents, training_budget, training_score
+    from impedance_gym.eval.campaign.demo import pick_agents, training_budget, training_score
 
     picked = pick_agents("impedance_gym/UnitMass-v1")
     # the best-scored learned agent is a 2M-step one; the best-scored fixed agent overall is a 1M-step one
@@ -64,7 +65,7 @@ BAD_INPUT = [
 @pytest.mark.parametrize(("argv", "message"), BAD_INPUT)
 def test_bad_input_gives_one_line_and_exit_2_before_any_rollout(argv, message, tmp_path, capsys, monkeypatch):
     from impedance_gym import cli
-    from impedance_gym.eval import run
+    from impedance_gym.eval.records import run
 
     def no_rollouts(*args, **kwargs):
         raise AssertionError("a rollout started")
@@ -78,8 +79,8 @@ def test_bad_input_gives_one_line_and_exit_2_before_any_rollout(argv, message, t
 
 def test_output_is_never_overwritten_silently(tmp_path, capsys, monkeypatch):
     from impedance_gym import cli
-    from impedance_gym.eval import run
-    from impedance_gym.eval.report import check_output
+    from impedance_gym.eval.records import run
+    from impedance_gym.eval.report.output import check_output
 
     monkeypatch.setattr(run, "run_records", lambda *a, **k: (_ for _ in ()).throw(AssertionError("a rollout ran")))
     out = tmp_path / "run"

@@ -17,7 +17,7 @@ import pytest
 from impedance_gym.control import ImpedanceGains
 from impedance_gym.envs.impedance_arm import ArmControlConfig
 from impedance_gym.envs.robosuite_adapter import make_impedance_arm, make_robosuite_env
-from impedance_gym.eval.response import fit_second_order, record_step_response
+from impedance_gym.eval.physics.response import fit_second_order, record_step_response
 
 FORCE = 10.0  # N
 STATIC_TOL = 0.03

@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 from helpers import run_cli
 
-from impedance_gym.eval.compare import AgentConfiguration, ScriptedConfiguration, stiffness_levels
-from impedance_gym.eval.metrics import METRICS
-from impedance_gym.eval.run import evaluate
+from impedance_gym.eval.configs.configuration import AgentConfiguration, ScriptedConfiguration, stiffness_levels
+from impedance_gym.eval.records.run import evaluate
+from impedance_gym.eval.stats.metrics import METRICS
 
 UNIT_MASS = "impedance_gym/UnitMass-v0"
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -167,8 +167,7 @@ def test_eval_cli_with_an_unreadable_oracle_run_fails_before_writing(tmp_path):
 
 
 def test_grid_search_picks_the_best_mean_on_held_out_seeds():
-    from impedance_gym.eval.compare import grid_search
-    from impedance_gym.eval.report import build_configurations
+    from impedance_gym.eval.records.build import build_configurations, grid_search
 
     template = ScriptedConfiguration("scripted", UNIT_MASS)
     best, grid = grid_search(template, [900.0, 100.0], seeds=[100], episodes=3, metric="peak_force")
@@ -210,7 +209,7 @@ def test_gains_category_of_each_configuration():
 def test_a_cartesian_level_scales_every_axis_and_an_agents_is_clipped_to_the_bounds():
     import gymnasium as gym
 
-    from impedance_gym.eval.compare import build, stiffness_vector
+    from impedance_gym.eval.configs.configuration import build, stiffness_vector
 
     env = gym.make("impedance_gym/Reach-v0", gains="variable_kd")
     layout = env.unwrapped.layout

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from impedance_gym.cli import main
-from impedance_gym.eval.compare import AgentConfiguration, ScriptedConfiguration
-from impedance_gym.eval.guard import (
+from impedance_gym.eval.configs.configuration import AgentConfiguration, ScriptedConfiguration
+from impedance_gym.eval.report.guard import (
     GUARD_METRICS,
     GUARD_SUFFIX,
     guard_comparison,
@@ -16,8 +16,9 @@ from impedance_gym.eval.guard import (
     guard_problem,
     report_blocks,
 )
-from impedance_gym.eval.metrics import EpisodeRecord
-from impedance_gym.eval.report import render, run_eval
+from impedance_gym.eval.report.pipeline import run_eval
+from impedance_gym.eval.report.render import render
+from impedance_gym.eval.stats.metrics import EpisodeRecord
 
 REACH = "impedance_gym/Reach-v0"
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from impedance_gym.eval import metrics as m
+from impedance_gym.eval.stats import metrics as m
 
 DT = 0.05
 
@@ -156,7 +156,7 @@ def test_mismatched_lengths_raise():
 
 # Statistics -------------------------------------------------------------------------------------------------------
 
-from impedance_gym.eval import statistics as st  # noqa: E402
+from impedance_gym.eval.stats import statistics as st  # noqa: E402
 
 
 def test_bootstrap_of_a_constant_is_exact_and_nans_are_dropped():
@@ -265,7 +265,7 @@ def test_improvement_probability_is_the_mann_whitney_u_over_m_n():
 
 
 def test_a_registered_metric_reaches_episodes_tables_and_verdicts():
-    from impedance_gym.eval.content import _summary_tables
+    from impedance_gym.eval.report.content import _summary_tables
 
     metric = m.Metric("final_force", "N", "lower", "Contact force", lambda record: float(record.force[-1]))
     m.register(metric)

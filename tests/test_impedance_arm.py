@@ -7,7 +7,7 @@ import pytest
 from impedance_gym.control import ImpedanceGains
 from impedance_gym.envs.impedance_arm import ArmControlConfig
 from impedance_gym.envs.robosuite_adapter import make_impedance_arm, make_robosuite_env
-from impedance_gym.eval.response import hold_other_actuators, physics_step, record_step_response
+from impedance_gym.eval.physics.response import hold_other_actuators, physics_step, record_step_response
 
 GAINS = ImpedanceGains.from_diagonal([500.0] * 3 + [50.0] * 3, 1.0, [2.0] * 3 + [0.2] * 3)
 

@@ -1,9 +1,10 @@
-"""eval.noise_probe through gym.make: large noise breaks PegInHole-v1's part, none leaves the scripted start,
+"""eval.physics.noise_probe through gym.make: large noise breaks PegInHole-v1's part, none leaves the scripted start,
 noise only where asked, and bad arguments fail before any env is built."""
 
 import pytest
 
-from impedance_gym.eval.noise_probe import main, probe
+from impedance_gym.cli import main
+from impedance_gym.eval.physics.noise_probe import probe
 
 ENV_ID = "impedance_gym/PegInHole-v1"
 FIXED = {"fixed_gains": {"K": [500, 500, 2500, 50, 50, 50], "damping_ratio": 1.5}}
@@ -42,6 +43,7 @@ def test_bad_arguments_raise_before_an_env_is_built(kwargs: dict, match: str) ->
 
 
 def test_command_line_prints_one_row_per_cell(capsys: pytest.CaptureFixture) -> None:
-    cells = main(["--env", ENV_ID, "--gains", "fixed", "--std", "0", "0.3", "--on", "trajectory", "--episodes", "1"])
+    argv = ["--env", ENV_ID, "--gains", "fixed", "--std", "0", "0.3", "--on", "trajectory", "--episodes", "1"]
+    assert main(["noise-probe", *argv]) == 0
     rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 0.2 |")]
-    assert [c.std for c in cells] == [0.0, 0.3] and len(rows) == 2
+    assert [row.split(" | ")[1] for row in rows] == ["0", "0.3"]

@@ -277,9 +277,9 @@ def test_cli_grid_and_env_kwarg_reach_the_run(tmp_path):
 
 @pytest.mark.slow
 def test_an_oracle_run_reads_back_and_evaluates_as_it_was_judged(tmp_path):
-    from impedance_gym.eval.compare import OracleConfiguration, oracle_configurations
-    from impedance_gym.eval.metrics import episode_metrics
+    from impedance_gym.eval.configs.configuration import OracleConfiguration, oracle_configurations
     from impedance_gym.eval.oracle import oracle_run
+    from impedance_gym.eval.stats.metrics import episode_metrics
     from impedance_gym.policies import rollout
 
     settings = smoke_settings(UNIT_MASS, episodes=3, select_episodes=2, search_episodes=1, search_budget=120)

@@ -1,11 +1,12 @@
-"""Paired differences against a reference configuration (``impedance_gym.eval.paired``)."""
+"""Paired differences against a reference configuration (``impedance_gym.eval.stats.paired``)."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from impedance_gym.cli import main
 from impedance_gym.eval.oracle import OracleError
-from impedance_gym.eval.paired import PairingError, main, markdown, paired_differences
+from impedance_gym.eval.stats.paired import PairingError, markdown, paired_differences
 
 
 def _table(values: dict[str, list[float]], seeds=(20, 21)) -> pd.DataFrame:
@@ -54,8 +55,7 @@ def test_bad_input_raises_typed_errors():
 
 def test_cli_prints_the_table_and_rejects_a_missing_folder(tmp_path, capsys):
     _table({"ref": [0, 0], "other": [1, 1]}).to_csv(tmp_path / "metrics.csv", index=False)
-    assert main(["--eval", str(tmp_path), "--reference", "ref", "--reps", "100"]) == 0
+    assert main(["paired", "--eval", str(tmp_path), "--reference", "ref", "--reps", "100"]) == 0
     assert "| other | 2 | 1 | **+1 [+1, +1]** |" in capsys.readouterr().out
-    with pytest.raises(SystemExit) as error:
-        main(["--eval", str(tmp_path / "none"), "--reference", "ref"])
-    assert error.value.code == 2
+    assert main(["paired", "--eval", str(tmp_path / "none"), "--reference", "ref"]) == 2
+    assert capsys.readouterr().err == f"impedance-gym paired: no {tmp_path / 'none' / 'metrics.csv'}\n"

@@ -22,7 +22,7 @@ from impedance_gym.control.exceptions import InvalidGainsError, NonFiniteError, 
 from impedance_gym.envs import ENVIRONMENTS
 from impedance_gym.envs.action_space import GAINS_MODES
 from impedance_gym.envs.dynamics.pinocchio_model import build_pinocchio_model
-from impedance_gym.eval.physics_check import (
+from impedance_gym.eval.physics.check import (
     ROBOSUITE_AIR,
     arm_ids,
     contact_inertia,

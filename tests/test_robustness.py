@@ -13,7 +13,7 @@ from helpers import run_cli
 
 from impedance_gym.envs.feedback import SensorRealism
 from impedance_gym.eval import robustness as rb
-from impedance_gym.eval.compare import AgentConfiguration, ScriptedConfiguration
+from impedance_gym.eval.configs.configuration import AgentConfiguration, ScriptedConfiguration
 
 REACH = "impedance_gym/Reach-v0"
 PEG = "impedance_gym/PegInHole-v0"
@@ -222,7 +222,7 @@ def test_eval_rejects_a_bad_sweep_before_running(capsys):
 
 # -- videos --------------------------------------------------------------------------------------------------------
 def test_episode_order_and_video_names():
-    from impedance_gym.eval.video import episode_order, video_name
+    from impedance_gym.eval.records.video import episode_order, video_name
 
     assert episode_order([0, 1], 2, 3) == [(0, 0), (0, 1), (1, 0)]
     assert episode_order([4], 2, 5) == [(4, 0), (4, 1)]
@@ -233,7 +233,7 @@ def test_episode_order_and_video_names():
 def test_videos_hold_one_frame_per_step_plus_the_reset(tmp_path):
     imageio = pytest.importorskip("imageio.v3")
     pytest.importorskip("imageio_ffmpeg")
-    from impedance_gym.eval.video import record_videos
+    from impedance_gym.eval.records.video import record_videos
 
     config = ScriptedConfiguration("scripted short", REACH, env_kwargs=(("max_episode_steps", 4),))
     files = record_videos([config], [0, 1], episodes=1, count=1, out_dir=tmp_path / "videos")
@@ -243,7 +243,7 @@ def test_videos_hold_one_frame_per_step_plus_the_reset(tmp_path):
 
 
 def test_videos_need_an_env_that_renders_rgb_arrays():
-    from impedance_gym.eval.video import VideoUnavailableError, check_renderable
+    from impedance_gym.eval.records.video import VideoUnavailableError, check_renderable
 
     check_renderable(REACH)
     with pytest.raises(VideoUnavailableError, match=r"impedance_gym/UnitMass-v0 cannot render video frames"):

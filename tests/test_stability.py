@@ -8,7 +8,7 @@ from impedance_gym.control.stability import apply_inertia_floor, force_amplifica
 from impedance_gym.envs.feedback import IdealFeedback
 from impedance_gym.envs.impedance_arm import ArmControlConfig
 from impedance_gym.envs.robosuite_adapter import make_impedance_arm, make_robosuite_env
-from impedance_gym.eval.response import hold_other_actuators, physics_step
+from impedance_gym.eval.physics.response import hold_other_actuators, physics_step
 
 BLOCKS = (slice(0, 3), slice(3, 6))
 

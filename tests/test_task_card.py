@@ -25,10 +25,10 @@ from impedance_gym.envs import (
     unregister_task,
 )
 from impedance_gym.envs.protocol import ImpedanceTaskEnv
-from impedance_gym.eval.campaign_report import campaign_specs
+from impedance_gym.eval.campaign.report import campaign_specs
 from impedance_gym.eval.oracle import OracleSettings, oracle_task
 from impedance_gym.eval.oracle import UnknownTaskError as OracleUnknownTask
-from impedance_gym.eval.physics_check import arm_ids
+from impedance_gym.eval.physics.check import arm_ids
 from impedance_gym.policies import PhaseSchedule, ScheduledPolicy, hand_schedule, scripted_policy
 from impedance_gym.policies.scripted import NoScriptedPolicyError, UnitMassApproachPress
 from impedance_gym.train.config import default_algo, env_ids, resolve_config

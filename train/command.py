@@ -34,7 +34,7 @@ EXIT_BAD_INPUT = 2
 EXIT_JOB_FAILED = 1
 
 
-def _key_value(text: str) -> tuple[str, Any]:
+def key_value(text: str) -> tuple[str, Any]:
     """``KEY=VALUE`` with VALUE read as YAML (``n_steps=256``, ``surface_noise=0.02``, ``policy_kwargs=dict(...)``)."""
     import yaml
 
@@ -76,7 +76,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument(
         "--env-kwargs",
         nargs="+",
-        type=_key_value,
+        type=key_value,
         default=[],
         metavar="KEY=VALUE",
         help="gym.make keyword arguments, values read as YAML",
@@ -84,7 +84,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument(
         "--hyperparams",
         nargs="+",
-        type=_key_value,
+        type=key_value,
         default=[],
         metavar="KEY=VALUE",
         help="override the YAML's hyperparameters (rl-zoo3 keys), values read as YAML",

@@ -5,13 +5,13 @@ Two configurations compared "at the same wall-clock" each train for the same bud
 (the same seeds each time). Evaluation time is not counted as training time, so a configuration with a
 slower env is not charged for its evaluations.
 
-``python -m impedance_gym.train.curves --env ID --algo ALGO --seconds S --every E --out FILE.json`` writes one
-curve; ``--plot A.json B.json ... --png FILE`` draws several on one figure.
+``impedance-gym curves --env ID --algo ALGO --seconds S --every E --out FILE.json`` writes one curve
+(:func:`write_curve`); ``--plot A.json B.json ... --png FILE`` draws several on one figure (:func:`read_curves`,
+:func:`plot_curves`).
 """
 
 from __future__ import annotations
 
-import argparse
 import copy
 import json
 import time
@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .config import TrainConfig, resolve_config
+from .config import TrainConfig
 
 
 def wallclock_curve(
@@ -120,52 +120,23 @@ def plot_curves(curves: Mapping[str, Sequence[Mapping[str, float]]], path: Path,
     plt.close(figure)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m impedance_gym.train.curves", description=__doc__)
-    parser.add_argument("--env")
-    parser.add_argument("--algo", default=None, help="default: the env's default algorithm")
-    parser.add_argument("--gains", default="variable_kd")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--seconds", type=float, default=600.0)
-    parser.add_argument("--every", type=float, default=60.0)
-    parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--hyperparams", default="{}", help="JSON dict of overrides")
-    parser.add_argument("--n-envs", type=int, default=None)
-    parser.add_argument("--vec-env", default=None)
-    parser.add_argument("--label", default=None)
-    parser.add_argument("--out", type=Path)
-    parser.add_argument("--plot", nargs="+", type=Path, help="curve JSON files to draw instead of training")
-    parser.add_argument("--png", type=Path)
-    parser.add_argument("--title", default="")
-    args = parser.parse_args(argv)
-    if args.plot:
-        curves = {}
-        for path in args.plot:
-            data = json.loads(path.read_text(encoding="utf-8"))
-            curves[data["label"]] = data["rows"]
-        plot_curves(curves, args.png, args.title)
-        return 0
-    run = {"eval_freq": 0, "checkpoint_freq": 0}
-    if args.vec_env:
-        run["vec_env"] = args.vec_env
-    config = resolve_config(
-        args.env,
-        args.algo,
-        args.gains,
-        args.seed,
-        n_envs=args.n_envs,
-        hyperparams=json.loads(args.hyperparams),
-        run=run,
-    )
+def read_curves(paths: Sequence[Path]) -> dict[str, list[dict[str, float]]]:
+    """label -> rows of each curve file :func:`write_curve` wrote."""
+    curves = {}
+    for path in paths:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        curves[data["label"]] = data["rows"]
+    return curves
+
+
+def write_curve(
+    config: TrainConfig, out: Path, seconds: float, every: float, n_episodes: int = 10, label: str | None = None
+) -> list[dict[str, float]]:
+    """:func:`wallclock_curve` of ``config``, written to ``out`` as JSON (``label``, ``config``, ``rows`` and
+    ``total_seconds``; ``label`` defaults to ``<algo> (<hyperparameter file>)``); returns the rows."""
     began = time.perf_counter()
-    rows = wallclock_curve(config, args.seconds, args.every, args.episodes)
-    label = args.label or f"{config.algo} ({Path(config.hyperparams_file).name})"
+    rows = wallclock_curve(config, seconds, every, n_episodes)
+    label = label or f"{config.algo} ({Path(config.hyperparams_file).name})"
     record = {"label": label, "config": config.to_dict(), "rows": rows, "total_seconds": time.perf_counter() - began}
-    args.out.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-    for row in rows:
-        print(json.dumps(row), flush=True)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    Path(out).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    return rows

@@ -10,8 +10,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..compare import Configuration
-from ..statistics import DEFAULT_REPS, json_safe
+from ..configs.configuration import Configuration
+from ..stats.statistics import DEFAULT_REPS, json_safe
 from .render import PLOTTED_METRICS, _file_stem, _sweep_json, _verdict_json, metric_table, plot_sweep, report_blocks
 from .summary import (
     SIGNIFICANCE_NOTE,

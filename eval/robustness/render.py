@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..metrics import METRICS
+from ..figures import pyplot
+from ..stats.metrics import METRICS
 from .summary import SIGNIFICANCE_NOTE, SweepVerdict
 from .sweeps import Sweep
 
@@ -21,9 +22,7 @@ def plot_sweep(summary: pd.DataFrame, sweep: Sweep, path: Path, metrics: Sequenc
     """Mean of each metric against the sweep's size, one line per configuration, 95 % bootstrap CIs as error bars
     and bands (learned gains solid, fixed dashed; markers only on a categorical axis); the nominal size is marked
     by a dotted line."""
-    from ..plots import _pyplot
-
-    plt = _pyplot()
+    plt = pyplot()
     rows = summary[summary["sweep"] == sweep.name]
     labels = list(dict.fromkeys(rows["label"]))
     positions = (
@@ -120,7 +119,7 @@ def _verdict_json(verdict: SweepVerdict) -> dict[str, Any]:
 
 
 def report_blocks(results: Mapping[str, Any], sweeps: Sequence[Sweep]) -> list[tuple[str, Any]]:
-    """The report's "Robustness" section (blocks for :func:`impedance_gym.eval.report.render`) from
+    """The report's "Robustness" section (blocks for :func:`impedance_gym.eval.report.render.render`) from
     :func:`write_robustness`'s results."""
     summary = pd.DataFrame(results["summary"])
     blocks: list[tuple[str, Any]] = [

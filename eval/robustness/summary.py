@@ -8,13 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from ..metrics import METRICS, sweep_metrics
-from ..statistics import DEFAULT_REPS, Verdict, bootstrap_mean_ci, verdicts
+from ..stats.metrics import METRICS, sweep_metrics
+from ..stats.statistics import DEFAULT_REPS, Verdict, bootstrap_mean_ci, verdicts
 from .sweeps import Sweep
 
 SWEEP_METRICS = tuple(m.name for m in sweep_metrics())
 """Metrics summarised and judged at each sweep point, in "holds up best" order (``Metric.sweep`` in
-:data:`~impedance_gym.eval.metrics.METRICS`)."""
+:data:`~impedance_gym.eval.stats.metrics.METRICS`)."""
 
 SIGNIFICANCE_NOTE = (
     "At each size, a configuration wins a metric significantly when the 95 % bootstrap CI of its mean overlaps no "
@@ -72,7 +72,7 @@ def _rank_key(worst: tuple[float, ...]) -> tuple[float, ...]:
 def holds_up_best(summary: pd.DataFrame) -> tuple[str, dict[str, tuple[float, ...]]]:
     """(label, label -> worst mean of each of :data:`SWEEP_METRICS`) over one sweep's points.
 
-    Worst is in each metric's direction (:meth:`~impedance_gym.eval.metrics.Metric.worst`; NaN means skipped).
+    Worst is in each metric's direction (:meth:`~impedance_gym.eval.stats.metrics.Metric.worst`; NaN means skipped).
     The best compares the worst cases in :data:`SWEEP_METRICS` order (by default: highest worst success, then
     lowest worst peak force, then highest worst return).
     """

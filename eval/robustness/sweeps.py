@@ -4,7 +4,7 @@ A :class:`Sweep` is a named list of :class:`SweepPoint` s, each a size and the
 ``gym.make`` keyword overrides that produce it. At every point each
 configuration of the comparison runs with the point's overrides merged into
 its env kwargs (:func:`merge_env_kwargs`; for an agent they update the kwargs
-it was trained with, :func:`impedance_gym.eval.compare.build`), over the same
+it was trained with, :func:`impedance_gym.eval.configs.configuration.build`), over the same
 seeds as the main comparison and the first ``episodes`` episodes of each
 (episode i of seed s is reset with seed ``1000 * s + i``), so every
 configuration and every size meets the same episodes.
@@ -29,8 +29,8 @@ is not read (no training config sets one), so for an agent the sweep's sensor
 replaces the default one.
 
 Statistics per (sweep, point, configuration) and metric: the mean with its 95 %
-percentile-bootstrap CI (:func:`impedance_gym.eval.statistics.bootstrap_mean_ci`)
-and the main comparison's significance rule (:func:`~impedance_gym.eval.statistics.verdicts`:
+percentile-bootstrap CI (:func:`impedance_gym.eval.stats.statistics.bootstrap_mean_ci`)
+and the main comparison's significance rule (:func:`~impedance_gym.eval.stats.statistics.verdicts`:
 CIs that do not overlap). "Holds up best" (:func:`holds_up_best`): compare the
 worst-case means over the sweep's points of :data:`SWEEP_METRICS` in order
 (by default the highest worst mean success, then the lowest worst mean peak
@@ -48,8 +48,8 @@ import numpy as np
 import pandas as pd
 
 from ...envs.feedback import SensorRealism
-from ..compare import Configuration
-from ..run import evaluate
+from ..configs.configuration import Configuration
+from ..records.run import evaluate
 
 PHYSICS_STEP_S = 0.002
 """robosuite's physics step (500 Hz), s: the unit of ``SensorRealism.delay_steps``."""
@@ -293,7 +293,7 @@ def run_sweeps(
 ) -> pd.DataFrame:
     """Run every configuration at every point of every sweep: one row per (sweep, point, configuration, seed,
     episode) with ``sweep``, ``point`` (token), ``point_label``, ``size`` (sweep unit), ``nominal`` and the
-    columns of :func:`impedance_gym.eval.compare.evaluate` (every metric of :data:`METRICS`).
+    columns of :func:`impedance_gym.eval.records.run.evaluate` (every metric of :data:`METRICS`).
 
     Raises:
         ValueError: ``episodes`` < 1, or no configuration.

@@ -8,7 +8,7 @@
 # approx_kl of 0.14-14 per update (clip fraction 0.6-0.85), its evaluations falling from 30 % success at 50k
 # steps to 0 % at 300k; a broken part pays a step of up to -300 (the worst stable rate for what it cuts off).
 # Session 7: Wipe-v1's smaller exploration, log_std_init -3.0 (std 0.05; was -1.5, std 0.22) and residual_scale
-# 0.05 (was 0.2). Measured (python -m impedance_gym.eval.noise_probe, 30 episodes per cell, fixed gains
+# 0.05 (was 0.2). Measured (impedance-gym noise-probe, 30 episodes per cell, fixed gains
 # 500/500/2500 N/m, zeta 1.5, variable_kd): with std 0.22 on the whole action the part broke in 30/30 episodes at
 # x0.2 and 15/30 at x0.05; with std 0.05, in 7/30 at either scale, as without noise (8/30). The 300k-step campaign
 # runs at std 0.22 and x0.2 learned nothing on either side (docs/results.md, PegInHole-v1); at these settings

@@ -2,7 +2,7 @@
 # (residual learning on the task's scripted wiper, WipeNominalSweep; 2 envs; the zero gain action at the env's
 # fixed gains, gain_origin: fixed; target_kl 0.02 and reward normalisation; 10 evaluation episodes every 50 000
 # steps) with a smaller exploration: log_std_init -3.0 (std 0.05 in unit action coordinates; was -1.5, std 0.22)
-# and residual_scale 0.05 on the trajectory (was 0.2). Measured (session 7, python -m impedance_gym.eval.noise_probe,
+# and residual_scale 0.05 on the trajectory (was 0.2). Measured (session 7, impedance-gym noise-probe,
 # 30 episodes per cell at the oracle's best fixed gains 1500/1500/400 N/m, zeta 1.5): std 0.05 on the trajectory
 # at x0.2 took success from 18/30 to 0/30 (5/30 broken); at x0.05, to 13/30 (0 broken). In training, x0.2 at std
 # 0.05 broke the table in 35-42 % of the episodes over 300k steps and neither side learned; x0.05 broke it in

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 from scipy.optimize import curve_fit
 
-from ..envs.impedance_arm import ImpedanceArm
+from ...envs.impedance_arm import ImpedanceArm
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,30 +3,29 @@
 ``impedance-gym eval`` meets every configuration with the same episodes (episode i of seed s is reset with
 seed ``1000 s + i``), so each configuration's value on an episode can be paired with the reference's on the
 same episode. The difference ``other - reference`` is averaged over the pairs where both are finite, with
-the 95 % percentile-bootstrap CI of :func:`impedance_gym.eval.oracle.gap_verdict`. A difference is called
+the 95 % percentile-bootstrap CI of :func:`impedance_gym.eval.stats.gap.gap_verdict`. A difference is called
 significant when that CI excludes 0.
 
-``python -m impedance_gym.eval.paired --eval EVAL_DIR --reference "oracle best fixed" --metric success``
-prints a markdown table from ``EVAL_DIR/metrics.csv``.
+``impedance-gym paired --eval EVAL_DIR --reference "oracle best fixed" --metric success`` prints a markdown
+table from ``EVAL_DIR/metrics.csv`` (:func:`paired_report`).
 """
 
 from __future__ import annotations
 
-import argparse
-from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 
+from ..errors import OracleError
+from .gap import gap_verdict
 from .metrics import METRICS
-from .oracle import OracleError, gap_verdict
 from .statistics import DEFAULT_REPS
 
 EPISODE_KEYS = ("seed", "episode")
 
 
 class PairingError(OracleError):
-    """No configuration matches the reference, several do, or the episodes do not pair."""
+    """No configuration matches the reference, several do, the episodes do not pair, or there is no metrics.csv."""
 
 
 def paired_differences(
@@ -83,23 +82,14 @@ def markdown(differences: pd.DataFrame, reference: str, metric: str) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m impedance_gym.eval.paired", description=__doc__.split("\n")[0])
-    parser.add_argument("--eval", required=True, help="an impedance-gym eval --out folder (its metrics.csv)")
-    parser.add_argument("--reference", required=True, help="the start of the reference configuration's label")
-    parser.add_argument("--metric", default="success", help="a metric column of metrics.csv (default: success)")
-    parser.add_argument("--reps", type=int, default=DEFAULT_REPS, help="bootstrap resamples")
-    args = parser.parse_args(argv)
-    path = Path(args.eval) / "metrics.csv"
+def paired_report(eval_dir: Path | str, reference: str, metric: str = "success", reps: int = DEFAULT_REPS) -> str:
+    """The markdown table of :func:`paired_differences` over ``eval_dir/metrics.csv`` (an eval's ``--out``).
+
+    Raises:
+        PairingError: no ``metrics.csv`` in ``eval_dir``, or the reference or the episodes do not pair.
+        OracleError: an unknown metric.
+    """
+    path = Path(eval_dir) / "metrics.csv"
     if not path.is_file():
-        parser.error(f"no {path}")
-    try:
-        differences = paired_differences(pd.read_csv(path), args.reference, args.metric, args.reps)
-    except OracleError as error:
-        parser.error(str(error))
-    print(markdown(differences, args.reference, args.metric))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+        raise PairingError(f"no {path}")
+    return markdown(paired_differences(pd.read_csv(path), reference, metric, reps), reference, metric)

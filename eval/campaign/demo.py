@@ -14,7 +14,7 @@ difference can be significant):
 
 Each runs ``episodes`` episodes of each seed (episode i of seed s is reset with
 seed ``1000 * s + i``) in ``workers`` processes; then the run directory of
-:func:`impedance_gym.eval.report.run_eval` is written (report.md, report.html,
+:func:`impedance_gym.eval.report.pipeline.run_eval` is written (report.md, report.html,
 headline.png, metrics, plots). Nothing is trained and nothing is downloaded.
 """
 
@@ -27,10 +27,18 @@ from typing import Any
 
 import gymnasium as gym
 
-from ..policies import AgentSpec, pretrained
-from ..policies.artifacts import pretrained_root
-from ..policies.rollout import EpisodeRecord
-from .compare import AgentConfiguration, Configuration, ScriptedConfiguration, display_path, stiffness_levels
+from ...policies import AgentSpec, pretrained
+from ...policies.artifacts import pretrained_root
+from ...policies.rollout import EpisodeRecord
+from ..configs.configuration import (
+    AgentConfiguration,
+    Configuration,
+    ScriptedConfiguration,
+    display_path,
+    stiffness_levels,
+)
+from ..report.output import check_output
+from ..report.pipeline import run_eval
 
 DEMO_ENV = "impedance_gym/UnitMass-v1"
 """The task where learned gains do best in the campaign (issue 13; ``docs/results.md``): its 2M-step agents beat
@@ -148,8 +156,6 @@ def run_demo(
         NoShippedAgentError: no shipped agent for ``env_id`` (the message lists the shipped ones).
         OutputError: ``out`` holds a run (without ``overwrite``) or is not writable.
     """
-    from .report import check_output, run_eval
-
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     check_output(out, overwrite)

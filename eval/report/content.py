@@ -1,7 +1,7 @@
-"""The content stage of an evaluation report: what the report says, as blocks for :mod:`impedance_gym.eval.render`.
+"""The content stage of an evaluation report: what the report says, as blocks for :mod:`~.render`.
 
 :func:`report_blocks` orders them: the short verdict (:func:`headline_lines`), the headline figure, who wins
-each metric, the tables of means with CIs per metric group (:data:`~impedance_gym.eval.metrics.METRICS`
+each metric, the tables of means with CIs per metric group (:data:`~impedance_gym.eval.stats.metrics.METRICS`
 decides the groups, units and directions), the configurations, IQM and probability of improvement, the
 other figures.
 """
@@ -12,9 +12,10 @@ from typing import Any
 
 import pandas as pd
 
-from .compare import Configuration
-from .metrics import DESCRIPTIVE, METRICS, TABLE_GROUPS
-from .statistics import Verdict
+from ..configs.configuration import Configuration
+from ..stats.metrics import DESCRIPTIVE, METRICS, TABLE_GROUPS
+from ..stats.statistics import Verdict
+from .plots import HEADLINE_METRICS, headline_rank
 
 SIGNIFICANCE_RULE = (
     "A configuration wins a metric significantly when the 95 % percentile-bootstrap CI of its mean overlaps "
@@ -93,8 +94,6 @@ def _separated(summary: pd.DataFrame, a: str, b: str, metric: str) -> bool:
 def headline_lines(summary: pd.DataFrame, configs: list[Configuration]) -> list[str]:
     """The short verdict: per headline metric (success, peak force), the best learned-gain configuration
     against the best other one, with CIs and whether the difference is significant; then the overall best."""
-    from .plots import HEADLINE_METRICS, headline_rank
-
     labels = [c.label for c in configs]
     family_of = {c.label: c.family for c in configs}
     ranked = headline_rank(summary, labels)
@@ -155,7 +154,7 @@ def report_blocks(
     headline: list[str] | None = None,
     detail: bool = True,
 ) -> list[tuple[str, Any]]:
-    """The report's content, in order (blocks of :func:`impedance_gym.eval.render.render`)."""
+    """The report's content, in order (blocks of :func:`impedance_gym.eval.report.render.render`)."""
     labels = [c.label for c in configs]
     gains_of = {c.label: c.gains for c in configs}
     n_episodes = settings["episodes_per_configuration"]

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..policies.rollout import EpisodeRecord, contact_force, record_from_infos
+from ...policies.rollout import EpisodeRecord, contact_force, record_from_infos
 
 __all__ = [
     "CONTACT_THRESHOLD",

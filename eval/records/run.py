@@ -3,7 +3,7 @@
 :func:`evaluate` splits each configuration's episodes into chunks of
 consecutive episodes of one seed and hands them to ``workers`` processes
 (forked, so they share the parent's imports; each builds a configuration's
-policy and env once, :meth:`~impedance_gym.eval.compare.Configuration.build`,
+policy and env once, :meth:`~impedance_gym.eval.configs.configuration.Configuration.build`,
 and keeps it for later chunks). Every chunk runs through the one rollout
 loop, :func:`impedance_gym.policies.rollout`, so episode i of seed s is reset
 with seed ``1000 * s + i`` wherever it runs: the records do not depend on
@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..policies.rollout import EpisodeRecord, rollout
-from .compare import Configuration
-from .metrics import episode_metrics
+from ...policies.rollout import EpisodeRecord, rollout
+from ..configs.configuration import Configuration
+from ..stats.metrics import episode_metrics
 
 Chunk = tuple[int, int, int, int]
 """(configuration index, seed, first episode, end episode)."""

@@ -1,6 +1,6 @@
 """Measurements of the arm envs' physics through ``gym.make``: what ``docs/physics.md`` reports and the tests check.
 
-``python -m impedance_gym.eval.physics_check`` prints, for the arm envs (Panda):
+``impedance-gym physics-check`` (:func:`print_report`) prints, for the arm envs (Panda):
 
 * the steady deflection under a constant push against F/K*, and the ringing frequency and damping ratio
   fitted to the push's step response against the design (Reach-v0, fixed gains, ideal feedback);
@@ -15,14 +15,13 @@ Every function builds its envs with ``gym.make`` and its public keyword argument
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from ..envs.action_space import GAINS_MODES
-from ..envs.task_card import task_cards
+from ...envs.action_space import GAINS_MODES
+from ...envs.task_card import task_cards
 from .response import fit_second_order
 
 
@@ -31,6 +30,7 @@ def arm_ids() -> tuple[str, ...]:
     source: its model is exact by construction)."""
     return tuple(card.id for card in task_cards() if card.physics_check)
 
+
 ROBOSUITE_AIR = (1.2, 2e-5)
 """robosuite's world ``<option density viscosity>`` (kg/m³, Pa·s), which make_robosuite_env turns off."""
 
@@ -38,7 +38,7 @@ ROBOSUITE_AIR = (1.2, 2e-5)
 def _make(env_id: str, **kwargs: Any):
     import gymnasium as gym
 
-    from ..envs import register_envs
+    from ...envs import register_envs
 
     register_envs()
     return gym.make(env_id, **kwargs)
@@ -140,7 +140,7 @@ def model_source_difference(
 
 def _scripted(env) -> Callable[[np.ndarray], np.ndarray]:
     """The task's scripted baseline as ``obs -> action`` (float64; WipeSweep, PegAlignAndDescend)."""
-    from ..policies.scripted import scripted_policy
+    from ...policies.scripted import scripted_policy
 
     policy = scripted_policy(env)
     policy.reset()
@@ -177,9 +177,8 @@ def contact_inertia(env_id: str, inertia_action: float, steps: int = 80, seed: i
         env.close()
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m impedance_gym.eval.physics_check", description=__doc__)
-    parser.parse_args(argv)
+def print_report() -> None:
+    """Print every measurement of the module docstring (a few minutes: it builds each arm env several times)."""
     print("Reach-v0, fixed gains, ideal feedback, 10 N push along x, zeta 1, M* 4 kg, 4 s:")
     for stiffness in (50.0, 150.0, 500.0, 2000.0):
         print(f"  K* = {stiffness:g} N/m: deflection / (F/K*) = {steady_deflection_ratio(stiffness):.4f}")
@@ -202,8 +201,3 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {env_id}: {np.median(low, axis=0).round(1)} ({len(low)} steps) -> "
               f"{np.median(high, axis=0).round(1)} ({len(high)} steps), ratio "
               f"{(np.median(high, axis=0) / np.median(low, axis=0)).round(2)}")  # fmt: skip
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -115,9 +115,9 @@ def designed_response(inertia: float) -> dict[str, float]:
 
 def run_step_response(inertia: float, feedback: str, seconds: float) -> DemoRun:
     """Push a freshly reset Panda with ``FORCE`` along x under M* = ``inertia`` and fit the response."""
-    from ..control import ImpedanceGains
-    from ..envs.impedance_arm import ArmControlConfig
-    from ..envs.robosuite_adapter import make_impedance_arm, make_robosuite_env
+    from ...control import ImpedanceGains
+    from ...envs.impedance_arm import ArmControlConfig
+    from ...envs.robosuite_adapter import make_impedance_arm, make_robosuite_env
     from .response import fit_second_order, record_step_response
 
     env = make_robosuite_env("Lift", initialization_noise=None)

@@ -23,23 +23,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .compare import FAMILIES
-from .metrics import CONTACT_THRESHOLD, METRICS, EpisodeRecord, stiffness_profile
+from ..configs.configuration import FAMILIES
+from ..figures import pyplot
+from ..stats.metrics import CONTACT_THRESHOLD, METRICS, EpisodeRecord, stiffness_profile
 
 BAR_METRICS = ("success", "peak_force", "over_limit_impulse", "return")
 FAMILY_COLORS = {"learned": "C0", "learned, gains held": "C9", "fixed-gain agent": "C1", "scripted": "C2"}
 FAMILY_MARKERS = {"learned": "o", "learned, gains held": "D", "fixed-gain agent": "s", "scripted": "^"}
 HEADLINE_METRICS = ("success", "peak_force")
 """How the headline ranks configurations: mean success first, then mean peak force."""
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _log_plain(ax) -> None:
@@ -101,7 +93,7 @@ def headline(
     path: Path,
 ) -> Path:
     """The headline figure (see the module docstring); returns ``path``."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(12.5, 4.8))
     grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.15), hspace=0.12, wspace=0.28)
     ax = fig.add_subplot(grid[:, 0])
@@ -177,7 +169,7 @@ def _bar_panels(
     summary: pd.DataFrame, labels: Sequence[str], family_of: Mapping[str, str], metrics: Sequence[str], path: Path,
     title: str,
 ) -> Path:  # fmt: skip
-    plt = _pyplot()
+    plt = pyplot()
     metrics = [m for m in metrics if (summary["metric"] == m).any()]
     height = max(2.6, 0.32 * len(labels) + 1.2)
     fig, axes = plt.subplots(1, len(metrics), figsize=(3.4 * len(metrics) + 2.6, height), squeeze=False, sharey=True)
@@ -222,7 +214,7 @@ def episode_profiles(
     summary: pd.DataFrame, records: Mapping[str, Sequence[EpisodeRecord]], family_of: Mapping[str, str], path: Path
 ) -> Path:
     """Stiffness and contact force over the first episode of the best configuration of each family."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.8), sharex=True)
     limit = np.inf
     for family, label in family_best(summary, family_of).items():
@@ -255,7 +247,7 @@ def stiffness_vs_contact(
 
     Out-of-contact steps (force <= CONTACT_THRESHOLD) are drawn at the threshold's left, on a symlog axis.
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     learned = [label for label in records if family_of.get(label) == "learned"] or list(records)
     for i, label in enumerate(learned[:limit]):

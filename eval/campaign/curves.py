@@ -8,20 +8,20 @@ per gains mode (the mean over seeds, and each seed thin), with the oracle run's 
 schedule (on the scripted trajectory, :mod:`impedance_gym.eval.oracle`) as horizontal lines at their
 evaluation means.
 
-``python -m impedance_gym.eval.campaign --runs RUNS --oracle ORACLE_DIR --metric success --png FILE``
+``impedance-gym campaign --runs RUNS --oracle ORACLE_DIR --metric success --png FILE``
 """
 
 from __future__ import annotations
 
-import argparse
 import re
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .oracle import OracleError, oracle_run
+from ..configs.candidates import oracle_run
+from ..errors import OracleError
+from ..figures import pyplot
 
 RUN_NAME = re.compile(r"^(?P<gains>[a-z_]+)_seed(?P<seed>\d+)$")
 CURVE_METRICS = {"success": "successes", "return": "results"}
@@ -73,11 +73,7 @@ def plot_campaign(
     Returns:
         what was drawn: ``{"curves": {gains: {seed: {"steps": [...], metric: [...]}}}, "oracle": {...}}``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     curves = training_curves(runs, metric)
     levels = oracle_levels(oracle_dir, metric) if oracle_dir is not None else {}
     figure, axis = plt.subplots(figsize=(7.5, 4.2))
@@ -110,26 +106,3 @@ def plot_campaign(
         for gains, seeds in curves.items()
     }
     return {"curves": drawn, "oracle": levels}
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m impedance_gym.eval.campaign", description=__doc__)
-    parser.add_argument("--runs", required=True, help="the campaign's train --out folder (<gains>_seed<S>/ runs)")
-    parser.add_argument("--oracle", default=None, help="the task's oracle run folder (its lines); optional")
-    parser.add_argument("--metric", default="success", choices=sorted(CURVE_METRICS))
-    parser.add_argument("--png", required=True, help="output figure")
-    parser.add_argument("--title", default="")
-    args = parser.parse_args(argv)
-    try:
-        drawn = plot_campaign(args.runs, args.oracle, args.png, args.metric, args.title)
-    except OracleError as error:
-        parser.exit(2, f"{parser.prog}: {error}\n")
-    for gains, seeds in drawn["curves"].items():
-        finals = [values[args.metric][-1] for values in seeds.values()]
-        print(f"{gains}: final {args.metric} per seed {[round(v, 3) for v in finals]}")
-    print(f"wrote {args.png}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -20,8 +20,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from ..policies.rollout import episode_seed, run_episode
-from .compare import Configuration
+from ...policies.rollout import episode_seed, run_episode
+from ..configs.configuration import Configuration
 
 
 class VideoUnavailableError(RuntimeError):

@@ -6,7 +6,7 @@ baseline at the env's fixed gains) plus Gaussian noise of standard deviation ``s
 coordinates on the ``trajectory`` slice, the ``gains`` slices, or ``all``, and counts the episodes that
 break the part and those that succeed::
 
-    python -m impedance_gym.eval.noise_probe --env impedance_gym/PegInHole-v1 --gains variable_kd \
+    impedance-gym noise-probe --env impedance_gym/PegInHole-v1 --gains variable_kd \
         --env-kwargs 'fixed_gains={K: [500, 500, 2500, 50, 50, 50], damping_ratio: 1.5}' \
         --residual-scale 0.2 0.05 --std 0.22 0.05 --on all trajectory gains --episodes 30
 
@@ -16,16 +16,14 @@ so every cell meets the same episodes and the same noise sequence (scaled by its
 
 from __future__ import annotations
 
-import argparse
-import itertools
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from ..policies import ResidualWrapper
+from ...policies import ResidualWrapper
 
 NOISE_TARGETS = ("all", "trajectory", "gains")
 """Which action slices :func:`probe` adds noise to."""
@@ -52,6 +50,16 @@ def _noise_mask(env: gym.Env, on: str) -> np.ndarray:
     if on in ("all", "gains"):
         mask[layout.trajectory_dim :] = True
     return mask
+
+
+def check_probe(std: float, on: str = "all", episodes: int = 30) -> None:
+    """Raises ValueError: ``std`` negative or not finite, ``episodes`` < 1, or an unknown ``on`` (see :func:`probe`)."""
+    if not (np.isfinite(std) and std >= 0.0):
+        raise ValueError(f"std must be finite and >= 0, got {std!r}")
+    if on not in NOISE_TARGETS:
+        raise ValueError(f"on must be one of {list(NOISE_TARGETS)}, got {on!r}")
+    if int(episodes) < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes!r}")
 
 
 def probe(
@@ -82,12 +90,7 @@ def probe(
         ValueError: ``std`` negative or not finite, ``episodes`` < 1, or an unknown ``on``; raised before any env
             is built. The wrapper's and the env's own errors pass through.
     """
-    if not (np.isfinite(std) and std >= 0.0):
-        raise ValueError(f"std must be finite and >= 0, got {std!r}")
-    if on not in NOISE_TARGETS:
-        raise ValueError(f"on must be one of {list(NOISE_TARGETS)}, got {on!r}")
-    if int(episodes) < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes!r}")
+    check_probe(std, on, episodes)
     env = ResidualWrapper(
         gym.make(env_id, gains=gains, **dict(env_kwargs or {})), residual_scale=residual_scale, gain_origin=gain_origin
     )
@@ -108,45 +111,3 @@ def probe(
     finally:
         env.close()
     return ProbeCell(float(residual_scale), float(std), on, int(episodes), broken, success, steps / int(episodes))
-
-
-def main(argv: Sequence[str] | None = None) -> list[ProbeCell]:
-    """Command line: one :func:`probe` per (residual scale, std, target); prints a Markdown table."""
-    from ..train.command import _key_value
-
-    parser = argparse.ArgumentParser(
-        prog="python -m impedance_gym.eval.noise_probe", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--env", required=True, metavar="ID")
-    parser.add_argument("--gains", default="variable_kd")
-    parser.add_argument("--env-kwargs", nargs="+", type=_key_value, default=[], metavar="KEY=VALUE")
-    parser.add_argument("--residual-scale", type=float, nargs="+", default=[0.2])
-    parser.add_argument("--std", type=float, nargs="+", default=[0.22, 0.05])
-    parser.add_argument("--on", nargs="+", choices=NOISE_TARGETS, default=["all"])
-    parser.add_argument("--episodes", type=int, default=30)
-    parser.add_argument("--seed", type=int, default=5000)
-    args = parser.parse_args(argv)
-    cells = []
-    print("| residual_scale | std | noise on | broken | success | mean length |\n|---|---|---|---|---|---|")
-    for scale, std, on in itertools.product(args.residual_scale, args.std, args.on):
-        cell = probe(
-            args.env,
-            gains=args.gains,
-            residual_scale=scale,
-            std=std,
-            on=on,
-            episodes=args.episodes,
-            seed=args.seed,
-            env_kwargs=dict(args.env_kwargs),
-        )
-        cells.append(cell)
-        print(
-            f"| {scale:g} | {std:g} | {on} | {cell.broken}/{cell.episodes} | {cell.success}/{cell.episodes} "
-            f"| {cell.mean_length:.0f} |",
-            flush=True,
-        )
-    return cells
-
-
-if __name__ == "__main__":
-    main()

@@ -11,7 +11,7 @@ A :class:`Configuration` is a policy plus how to build its env (its :meth:`~Conf
   (:func:`~impedance_gym.policies.scripted_policy`) in a ``gains="fixed"`` env
   with ``fixed_gains={"K": stiffness_vector(...)}`` (the env's default when None);
 * :class:`OracleConfiguration` — the scripted trajectory with an oracle run's best
-  fixed gains or best schedule (:mod:`impedance_gym.eval.oracle`).
+  fixed gains or best schedule (:mod:`impedance_gym.eval.oracle`; read by :mod:`.candidates`).
 
 ``fixed_K`` is the stiffness of the first axis (N/m, or N·m/rad in joint
 space); every axis gets the env's default fixed K* scaled by the same factor,
@@ -27,7 +27,7 @@ each clipped to the env's ``gain_bounds["K"]``; a number is taken as K* in N/m
 Each configuration builds its own policy and env (:meth:`Configuration.build`);
 its episodes run through the one rollout loop, :func:`impedance_gym.policies.rollout`
 (episode i of seed s is reset with seed ``1000 * s + i``, so every configuration
-meets the same episodes), in :func:`impedance_gym.eval.run.evaluate`.
+meets the same episodes), in :func:`impedance_gym.eval.records.run.evaluate`.
 """
 
 from __future__ import annotations
@@ -39,10 +39,8 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
-import pandas as pd
 
-from ..policies.rollout import EpisodeRecord
-from .metrics import METRICS, stiffness_profile
+from .candidates import make_policy, oracle_run
 
 LEVEL_FACTORS = {"low": 1.0 / 3.0, "medium": 1.0, "high": 3.0}
 """Named fixed-stiffness levels as multiples of the env's default fixed K*."""
@@ -120,7 +118,7 @@ class AgentConfiguration(Configuration):
         return "fixed-gain agent" if self.agent_gains == "fixed" else "learned"
 
     def build(self) -> tuple[Any, gym.Env]:
-        from ..policies import FixedGainsWrapper, load
+        from ...policies import FixedGainsWrapper, load
 
         agent = load(self.source)
         env = agent.make_env(**dict(self.env_kwargs))
@@ -148,7 +146,7 @@ class ScriptedConfiguration(Configuration):
         return "scripted"
 
     def build(self) -> tuple[Any, gym.Env]:
-        from ..policies import scripted_policy
+        from ...policies import scripted_policy
 
         kwargs = dict(self.env_kwargs)
         kwargs["gains"] = "fixed"
@@ -165,9 +163,9 @@ class ScriptedConfiguration(Configuration):
 
 @dataclass(frozen=True)
 class OracleConfiguration(Configuration):
-    """One of the two configurations an oracle run judged (:func:`impedance_gym.eval.oracle.oracle_run`): the
-    task's scripted trajectory, in the oracle's gains mode and env kwargs, with the run's best fixed gains
-    (``which="best fixed"``) or its best schedule (``which="best schedule"``). ``source`` is the oracle run
+    """One of the two configurations an oracle run judged (:func:`~.candidates.oracle_run`): the task's scripted
+    trajectory, in the oracle's gains mode and env kwargs, with the run's best fixed gains (``which="best fixed"``)
+    or its best schedule (``which="best schedule"``). ``source`` is the oracle run
     directory; ``env_kwargs`` update the run's own."""
 
     which: str = "best schedule"
@@ -182,8 +180,6 @@ class OracleConfiguration(Configuration):
         return "scripted"
 
     def build(self) -> tuple[Any, gym.Env]:
-        from .oracle import make_policy, oracle_run
-
         results, best_fixed, best_schedule = oracle_run(self.source)
         settings = results["settings"]
         kwargs = {**settings["env_kwargs"], **dict(self.env_kwargs), "gains": settings["gains"]}
@@ -197,8 +193,6 @@ def oracle_configurations(env_id: str, run_dir: str) -> list[OracleConfiguration
     Raises:
         ValueError: the run was on another env; OracleError: no run there.
     """
-    from .oracle import oracle_run
-
     results, best_fixed, best_schedule = oracle_run(run_dir)
     if results["settings"]["env_id"] != env_id:
         raise ValueError(f"oracle run {str(run_dir)!r} was on {results['settings']['env_id']!r}, not {env_id!r}")
@@ -264,56 +258,10 @@ def build(config: Configuration) -> tuple[Any, gym.Env]:
     return config.build()
 
 
-def profiles(records: dict[str, list[EpisodeRecord]]) -> dict[str, dict[str, list[float]]]:
-    """label -> {"time", "stiffness", "force"} of its first episode (s, N/m, N), for plots and JSON."""
-    out = {}
-    for label, runs in records.items():
-        record = runs[0]
-        out[label] = {
-            "time": list(np.arange(1, record.steps + 1) * record.dt),
-            "stiffness": [float(v) for v in stiffness_profile(record)],
-            "force": [float(v) for v in record.force],
-        }
-    return out
-
-
-def grid_search(
-    template: Configuration,
-    values: list[float],
-    seeds: list[int],
-    episodes: int,
-    metric: str = "return",
-    workers: int = 1,
-) -> tuple[float, pd.DataFrame]:
-    """The fixed K* (N/m) of ``values`` with the best mean ``metric`` for ``template`` (an agent or a baseline)
-    on ``seeds`` (held out: not the evaluation seeds), and the grid (K, mean, n), in the order given.
-
-    Ties go to the first value given. ``metric`` must be one of METRICS with a direction.
-    """
-    from .run import evaluate
-
-    if metric not in METRICS or not METRICS[metric].ranked:
-        raise ValueError(f"grid metric must be one of {[m for m in METRICS if METRICS[m].ranked]}, got {metric!r}")
-    if not values:
-        raise ValueError("give at least one grid value")
-    candidates = [template.at_stiffness(f"{template.label} K={value:g}", value, "grid") for value in values]
-    table, _ = evaluate(candidates, seeds, episodes, workers=workers)
-    grid = pd.DataFrame(
-        {
-            "K": [float(v) for v in values],
-            "mean": [float(table.loc[table["label"] == c.label, metric].mean()) for c in candidates],
-            "n": [int(table.loc[table["label"] == c.label, metric].notna().sum()) for c in candidates],
-        }
-    )
-    scores = METRICS[metric].key(grid["mean"].to_numpy(dtype=float))
-    scores = np.where(np.isfinite(scores), scores, -np.inf)
-    return float(grid["K"].iloc[int(np.argmax(scores))]), grid
-
-
 def display_path(path: Path | str) -> str:
     """``path`` as a report shows it: project-relative for a shipped agent (``policies/pretrained/<name>``),
     else relative to the working directory when inside it, else its last two parts (never an absolute path)."""
-    from ..policies.artifacts import pretrained_root
+    from ...policies.artifacts import pretrained_root
 
     path = Path(path).resolve()
     root = pretrained_root().resolve()
@@ -323,94 +271,3 @@ def display_path(path: Path | str) -> str:
     if path.is_relative_to(cwd):
         return str(path.relative_to(cwd))
     return str(Path(*path.parts[-2:]))
-
-
-def build_configurations(
-    env_id: str,
-    agents: list[str],
-    baseline: bool,
-    levels: list[str],
-    grid: list[float] = (),
-    grid_seeds: list[int] = (),
-    grid_episodes: int = 10,
-    grid_metric: str = "return",
-    eval_seeds: list[int] = (),
-    workers: int = 1,
-    oracle: list[str] = (),
-) -> tuple[list[Configuration], dict[str, Any], dict[str, Any]]:
-    """The configurations to run, the base env kwargs and the run's notes (models loaded, grid searches).
-
-    Per agent: the agent as trained; if it learns gains, the agent at each fixed level. With ``baseline``:
-    the scripted policy at each level (at the env's default fixed K* when no level is given). With a
-    ``grid`` of K* values, each gain-learning agent and the baseline also run at the value with the best
-    mean ``grid_metric`` over ``grid_episodes`` episodes of each of ``grid_seeds`` ("best fixed"). Each
-    ``oracle`` run directory adds its best fixed gains and best schedule (:func:`oracle_configurations`).
-
-    Raises:
-        ValueError: an agent trained on another env; nothing to evaluate.
-    """
-    import gymnasium as gym
-
-    from ..policies import load
-
-    configs: list[Configuration] = []
-    base_kwargs: dict[str, Any] = {}
-    notes: dict[str, Any] = {"models": {}, "grid_search": {}}
-    searched: list[Configuration] = []
-    for source in agents:
-        agent = load(source)
-        if agent.env_id != env_id:
-            raise ValueError(f"agent {source!r} was trained on {agent.env_id!r}, not {env_id!r}")
-        label = agent_label(agent, source)
-        as_trained = AgentConfiguration(label, str(source), agent_gains=agent.config.gains)
-        configs.append(as_trained)
-        notes["models"][label] = display_path(agent.path)
-        if agent.config.gains != "fixed":
-            searched.append(as_trained)
-        if not base_kwargs:
-            base_kwargs = {k: v for k, v in agent.env_kwargs.items() if k not in ("gains", "fixed_gains")}
-        if agent.config.gains != "fixed" and levels:
-            env = agent.make_env()
-            try:
-                values = stiffness_levels(env, levels)
-            finally:
-                env.close()
-            for level, value in values.items():
-                configs.append(as_trained.at_stiffness(f"{label} K={value:g} ({level})", value, level))
-    if baseline:
-        env = gym.make(env_id, **base_kwargs)
-        try:
-            values = stiffness_levels(env, levels) if levels else {"default": None}
-        finally:
-            env.close()
-        scripted = ScriptedConfiguration("scripted", env_id, env_kwargs=tuple(sorted(base_kwargs.items())))
-        for level, value in values.items():
-            shown = "default K" if value is None else f"K={value:g}"
-            configs.append(
-                dataclasses.replace(scripted, label=f"scripted {shown} ({level})", fixed_K=value, level=level)
-            )
-        searched.append(scripted)
-    for run_dir in oracle:
-        configs.extend(oracle_configurations(env_id, run_dir))
-    if grid:
-        if set(grid_seeds) & set(eval_seeds):
-            raise ValueError(f"grid seeds {sorted(grid_seeds)} must be held out from the evaluation seeds")
-        for template in searched:
-            best, table = grid_search(template, list(grid), list(grid_seeds), grid_episodes, grid_metric, workers)
-            notes["grid_search"][template.label] = {
-                "metric": grid_metric, "seeds": list(grid_seeds), "episodes_per_seed": grid_episodes, "best_K": best,
-                "grid": table.to_dict(orient="records"),
-            }  # fmt: skip
-            same = next(
-                (c.label for c in configs if (c.kind, c.source, c.fixed_K) == (template.kind, template.source, best)),
-                None,
-            )
-            notes["grid_search"][template.label]["same_as"] = same
-            if same is None:  # else that configuration already is the best fixed one
-                configs.append(template.at_stiffness(f"{template.label} K={best:g} (best fixed)", best, "best fixed"))
-    if not configs:
-        raise ValueError("nothing to evaluate: give --agents and/or --baseline")
-    labels = [c.label for c in configs]
-    if len(set(labels)) != len(labels):
-        raise ValueError(f"two configurations share a label: {labels}")
-    return configs, base_kwargs, notes

@@ -1,12 +1,12 @@
 """``impedance-gym eval``: run the configurations, summarise them, then write the metrics, the plots and the reports.
 
-The stages: run (:mod:`impedance_gym.eval.run`, the configurations of
-:mod:`impedance_gym.eval.compare`), summarise (:mod:`impedance_gym.eval.statistics`),
-content (:func:`report_blocks`, here) and render (:mod:`impedance_gym.eval.render`).
+The stages: run (:mod:`impedance_gym.eval.records.run`, the configurations of
+:mod:`impedance_gym.eval.configs.configuration`), summarise (:mod:`impedance_gym.eval.stats.statistics`),
+content (:func:`report_blocks`, here) and render (:mod:`impedance_gym.eval.report.render`).
 :func:`run_eval` chains them. A run directory holds:
 
 * ``metrics.csv``: one row per episode and configuration (every metric of
-  :data:`~impedance_gym.eval.metrics.METRICS`, units there);
+  :data:`~impedance_gym.eval.stats.metrics.METRICS`, units there);
 * ``summary.csv``: per configuration and metric, n, mean with its 95 %
   bootstrap CI, IQM with its CI;
 * ``results.json``: the run's settings (with the time each stage took), configurations, summary,
@@ -17,10 +17,10 @@ content (:func:`report_blocks`, here) and render (:mod:`impedance_gym.eval.rende
   ``profiles.png``, ``stiffness_vs_contact.png``;
 * ``report.md`` and ``report.html``: a short verdict, the headline figure, then tables and who wins each metric;
 * with ``--guard``: each configuration also with ``passivity="tank"`` ("<label> +tank") and a "Passivity
-  guard" section (:mod:`impedance_gym.eval.guard`);
+  guard" section (:mod:`impedance_gym.eval.report.guard`);
 * with ``--sweep``: ``robustness.csv``, ``robustness.json``, ``robustness_<sweep>.png`` and a "Robustness"
   section (:mod:`impedance_gym.eval.robustness`); with ``--video N``: ``videos/*.mp4``
-  (:mod:`impedance_gym.eval.video`).
+  (:mod:`impedance_gym.eval.records.video`).
 
 Existing output is never overwritten silently: :func:`check_output` refuses a directory that already holds
 a run unless ``overwrite``.
@@ -29,60 +29,27 @@ a run unless ``overwrite``.
 from __future__ import annotations
 
 import json
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
+from .. import robustness
+from ..configs.configuration import Configuration
+from ..records.build import build_configurations
+from ..records.run import evaluate
+from ..records.video import check_renderable, record_videos
+from ..stats.metrics import EpisodeRecord, stiffness_profile
+from ..stats.statistics import DEFAULT_REPS, improvement_table, json_safe, summarize, verdicts
+from . import guard as passivity_guard
 from . import plots
-from .compare import Configuration, build_configurations, profiles
 from .content import SIGNIFICANCE_RULE, headline_lines, report_blocks
-from .metrics import EpisodeRecord
+from .output import check_output
 from .render import render
-from .run import evaluate
-from .statistics import DEFAULT_REPS, improvement_table, json_safe, summarize, verdicts
-
-OUTPUT_FILES = ("results.json", "report.md", "report.html", "metrics.csv", "summary.csv")
-"""Files whose presence marks a directory as holding a run (refused without ``overwrite``)."""
-
-
-class OutputError(ValueError):
-    """The output directory cannot be used: it holds a run already (and no overwrite), or it is not writable."""
-
-
-def check_output(out: Path | str, overwrite: bool = False) -> Path:
-    """``out`` as a Path, after checking it can take a run: created if missing, writable, and holding no run
-    unless ``overwrite``. Nothing is written but an empty probe file, removed again.
-
-    Raises:
-        OutputError: with the reason, in one line.
-    """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"output {str(out)!r} exists and is not a directory")
-    present = [name for name in OUTPUT_FILES if (out / name).exists()]
-    if present and not overwrite:
-        raise OutputError(f"output directory {str(out)!r} already holds a run ({present[0]}); pass --overwrite "
-                          "or choose another --out")  # fmt: skip
-    reason = write_probe(out)
-    if reason is not None:
-        raise OutputError(f"output directory {str(out)!r} is not writable: {reason}")
-    return out
-
-
-def write_probe(out: Path) -> str | None:
-    """Create ``out`` if missing and write (then remove) an empty file in it; the OS's reason if that fails."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-probe-"):
-            pass
-    except OSError as error:
-        return str(error.strerror or error)
-    return None
 
 
 def run_eval(
@@ -114,8 +81,8 @@ def run_eval(
 
     ``sweeps`` (names or ``NAME=TOKEN,...``, :mod:`impedance_gym.eval.robustness`) re-run the configurations over
     ``sweep_episodes`` episodes per seed at each size; ``video`` > 0 renders each configuration's first episodes.
-    ``guard`` also runs every configuration with ``passivity="tank"`` (:mod:`impedance_gym.eval.guard`).
-    Rollouts run in ``workers`` processes (:func:`impedance_gym.eval.run.evaluate`; ``progress`` and
+    ``guard`` also runs every configuration with ``passivity="tank"`` (:mod:`impedance_gym.eval.report.guard`).
+    Rollouts run in ``workers`` processes (:func:`impedance_gym.eval.records.run.evaluate`; ``progress`` and
     ``on_done`` are passed on). Each ``oracle`` run directory adds its best fixed gains and best schedule.
     ``configs`` (with ``notes``) replaces the configurations built from ``agents``, ``baseline``, ``levels``,
     ``grid`` and ``oracle``.
@@ -128,8 +95,6 @@ def run_eval(
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     chosen_sweeps = _check_extras(env_id, sweeps, sweep_episodes, video)
     if guard:
-        from . import guard as passivity_guard
-
         passivity_guard.check_guard(env_id)
     out = check_output(out, overwrite)
     timers: dict[str, float] = {}
@@ -214,17 +179,13 @@ def run_eval(
 
 def _check_extras(env_id: str, sweeps: list[str], sweep_episodes: int, video: int) -> list[Any]:
     """The parsed sweeps; raises ValueError (bad sweep, counts) or VideoUnavailableError before anything runs."""
-    from .robustness import parse_sweeps
-
     if sweeps and sweep_episodes < 1:
         raise ValueError(f"sweep episodes must be at least 1, got {sweep_episodes}")
     if video < 0:
         raise ValueError(f"video must be a non-negative number of episodes, got {video}")
     if video:
-        from .video import check_renderable
-
         check_renderable(env_id)
-    return parse_sweeps(list(sweeps), env_id)
+    return robustness.parse_sweeps(list(sweeps), env_id)
 
 
 def _robustness_and_videos(
@@ -242,15 +203,24 @@ def _robustness_and_videos(
     """Run the sweeps and render the videos (adding their entries to ``results``); the report blocks they add."""
     blocks: list[tuple[str, Any]] = []
     if sweeps:
-        from . import robustness
-
         robust = robustness.write_robustness(out, configs, sweeps, seeds, sweep_episodes, reps, workers=workers)
         results["robustness"] = {"file": "robustness.json", "verdicts": [v["sentence"] for v in robust["verdicts"]]}
         blocks += robustness.report_blocks(robust, sweeps)
     if video:
-        from .video import record_videos
-
         files = record_videos(configs, seeds, episodes, video, out / "videos")
         results["videos"] = [str(path.relative_to(out)) for path in files]
         blocks += [("h2", "Videos"), ("ul", results["videos"])]
     return blocks
+
+
+def profiles(records: dict[str, list[EpisodeRecord]]) -> dict[str, dict[str, list[float]]]:
+    """label -> {"time", "stiffness", "force"} of its first episode (s, N/m, N), for plots and JSON."""
+    out = {}
+    for label, runs in records.items():
+        record = runs[0]
+        out[label] = {
+            "time": list(np.arange(1, record.steps + 1) * record.dt),
+            "stiffness": [float(v) for v in stiffness_profile(record)],
+            "force": [float(v) for v in record.force],
+        }
+    return out

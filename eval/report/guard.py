@@ -5,10 +5,10 @@ pays for each gain change from the energy the damper dissipated and scales
 back changes it cannot pay for. :func:`guard_configurations` makes, for each
 configuration, a copy labelled ``"<label> +tank"`` whose ``env_kwargs`` add
 ``passivity="tank"`` (for an agent they update the kwargs it was trained
-with, :func:`impedance_gym.eval.compare.build`). Both run on the same
+with, :func:`impedance_gym.eval.configs.configuration.build`). Both run on the same
 episodes, so :func:`guard_comparison` compares them pairwise: success, peak
 force and energy, each guard off against on, with the 95 % bootstrap CIs of
-:mod:`impedance_gym.eval.statistics` and the paired difference (on - off,
+:mod:`impedance_gym.eval.stats.statistics` and the paired difference (on - off,
 matched by seed and episode) with its own bootstrap CI. Because the
 episodes are paired, a change is called significant when the paired
 difference's CI excludes zero *and* the difference is at least
@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .compare import Configuration
-from .metrics import METRICS, EpisodeRecord
-from .statistics import DEFAULT_REPS, bootstrap_mean_ci
+from ..configs.configuration import Configuration
+from ..stats.metrics import METRICS, EpisodeRecord
+from ..stats.statistics import DEFAULT_REPS, bootstrap_mean_ci
 
 GUARD_SUFFIX = " +tank"
 """Appended to a configuration's label for its guarded copy."""
@@ -48,7 +48,7 @@ def guard_problem(env_id: str) -> str:
     """Why ``env_id`` cannot run with the guard ("" when it can): its env must take a ``passivity`` argument."""
     import gymnasium as gym
 
-    from ..envs import register_envs
+    from ...envs import register_envs
 
     register_envs()
 
@@ -104,7 +104,7 @@ def guard_comparison(
     reps: int = DEFAULT_REPS,
 ) -> dict[str, Any]:
     """Guard off against on for every configuration that has its ``+tank`` copy in ``table`` (one row per episode,
-    :func:`impedance_gym.eval.compare.evaluate`).
+    :func:`impedance_gym.eval.records.run.evaluate`).
 
     Returns ``{"rows": [...], "tank": [...], "sentences": [...], "summary": str}``: one row per configuration and
     metric of :data:`GUARD_METRICS` (means, CIs and n off and on, the paired difference on - off with its CI,
@@ -160,7 +160,7 @@ def _ci(mean: float, low: float, high: float, n: int) -> str:
 
 
 def report_blocks(guard: dict[str, Any]) -> list[tuple[str, Any]]:
-    """The "Passivity guard" section (blocks for :func:`impedance_gym.eval.report.render`)."""
+    """The "Passivity guard" section (blocks for :func:`impedance_gym.eval.report.render.render`)."""
     blocks: list[tuple[str, Any]] = [
         ("h2", "Passivity guard"),
         (
