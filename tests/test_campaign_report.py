@@ -1,4 +1,4 @@
-"""eval.campaign_report: the generated section's numbers on an evaluation with known answers, the markers it
+"""eval.campaign.report: the generated section's numbers on an evaluation with known answers, the markers it
 rewrites between, and its errors (checked before any evaluation runs)."""
 
 from pathlib import Path

@@ -5,6 +5,9 @@
   never imports ``policies/`` (the scripted baselines live there and read the envs).
 * The package's own modules import each other relatively (``from ..control import law``), so that static
   tools (pyright, mypy, jedi) resolve them in a clone, where no ``impedance_gym/`` folder exists.
+* ``eval/``'s import graph (imports at module level and inside functions alike) has no cycle among its files and
+  none among its subpackages (the layers of ``eval/__init__.py``), and ``eval/`` never imports ``cli``.
+* No module imports a private name (``_x``) of another package.
 """
 
 from __future__ import annotations
