@@ -77,7 +77,9 @@ def choose_fixed(
     return pd.DataFrame(grid_rows), winner, grid_rows[best]["score"]
 
 
-def selection_of(runner: Runner, candidate: Candidate, settings: OracleSettings, objective: Sequence[str]):
+def selection_of(
+    runner: Runner, candidate: Candidate, settings: OracleSettings, objective: Sequence[str]
+) -> tuple[float, ...]:
     """``candidate``'s selection score over the selection episodes (counted as ``"selection"``)."""
     records = runner.run(candidate, settings.seeds[1], settings.select_episodes, "selection")
     return selection_score([episode_metrics(r) for r in records], objective)
