@@ -1,18 +1,33 @@
 """Energy tank that keeps time-varying impedance passive (Ferraguti et al. 2013).
 
-The designed closed loop ``M* ë + B* ė + K* e = 0`` (e = x* - x, no external
-input) stores ``V = ½ ėᵀ M* ė + ½ eᵀ K* e``. With constant gains V only falls,
-by the power ``ėᵀ B* ė`` the damper dissipates. Changing gains changes V
-instantly by
+The designed closed loop ``M* ë + B* ė + K* e = F^`` (e = x* - x, F^ the fed-back
+wrench the robot exerts) stores ``V = ½ ėᵀ M* ė + ½ eᵀ K* e``. With constant gains
+``dV/dt = -ėᵀ B* ė + ėᵀ F^``: V only falls, by the power the damper dissipates,
+except for the work of the port (ė, F^). Changing gains changes V instantly by
 
     dV = ½ eᵀ (K*_new - K*_old) e + ½ ėᵀ (M*_new - M*_old) ė,
 
 so a policy that stiffens when the spring is stretched and softens when it is
-not can pump energy without bound. The tank stores what the damper
-dissipates (up to ``capacity``) and pays for every gain change: a change that
-would drain it below zero is scaled back to what the tank can pay. Hence
-``V(t) + T(t) <= V(0) + T(0)`` at all times, and V never exceeds its initial
-value plus the tank's capacity.
+not can pump energy without bound. The tank pays for every gain change (a change
+that would drain it below zero is scaled back to what the tank can pay), and is
+refilled, up to ``capacity``, by what the loop actually loses.
+
+What the loop loses is *observed*, not assumed (:meth:`EnergyTank.book`): over
+each physics step the tank is credited ``-(V_after - V_before) + F^ᵀ (e_after -
+e_before)``, the change of V that the port's work does not explain, with the
+gains in force. For the designed loop that is the damper's dissipation; on the
+simulated arm it also carries what the design does not: torque saturation, the
+zero-order hold, the one-step-old force feedback, the virtual trajectory's
+discontinuities. Any of those that *adds* energy drains the tank, and can drive
+it below zero (a debt): while in debt no costly gain change is admitted, and the
+arm raises its damping (``ImpedanceArm``) until the loop has paid it back.
+Hence, with ``W`` the port's work and ``T`` the tank's energy,
+
+    V(t) + T(t) <= V(0) + T(0) + W(t)      at all times,
+
+exactly, with T(t) allowed negative; the energy the arm really has is bounded by
+``V(0) + T(0) + W(t) + D(t)`` where ``D(t) = max(0, -min T)`` is the largest debt so far
+(:attr:`EnergyTank.largest_debt`), zero unless something outside the gains added energy.
 """
 
 from __future__ import annotations
@@ -28,7 +43,7 @@ def impedance_energy(gains: ImpedanceGains, error: np.ndarray, error_rate: np.nd
 
 
 class EnergyTank:
-    """The tank's state and its two operations; one per controlled arm.
+    """The tank's state and its operations; one per controlled arm.
 
     Args:
         capacity: the most energy it holds, J (> 0).
@@ -43,15 +58,29 @@ class EnergyTank:
             raise ValueError(f"initial must be in [0, capacity], got {initial!r}")
         self.capacity = float(capacity)
         self.initial = initial
-        self.energy = initial
+        self.reset()
 
     def reset(self) -> None:
-        """Back to the initial energy."""
+        """Back to the initial energy, no debt."""
         self.energy = self.initial
+        self.largest_debt = 0.0
+
+    @property
+    def in_debt(self) -> bool:
+        """True while the tank holds less than nothing: the loop gained energy no gain change paid for."""
+        return self.energy < 0.0
 
     def store(self, energy: float) -> None:
         """Add dissipated energy (J, >= 0), up to the capacity."""
         self.energy = min(self.capacity, self.energy + max(float(energy), 0.0))
+
+    def book(self, energy: float) -> None:
+        """Credit (energy > 0) or charge (energy < 0) what the loop lost or gained beyond the port's work, J.
+
+        The tank keeps at most its capacity; a charge it cannot pay leaves it in debt (energy < 0)."""
+        self.energy = min(self.capacity, self.energy + float(energy))
+        if self.energy < -self.largest_debt:
+            self.largest_debt = -self.energy
 
     @staticmethod
     def dissipated_power(gains: ImpedanceGains, error_rate: np.ndarray) -> float:
@@ -64,16 +93,35 @@ class EnergyTank:
         """The gains to switch to: ``new`` if the tank can pay for it, else the affordable part of the change.
 
         The change is scaled by ``lam`` in [0, 1] (all three matrices interpolate,
-        so they stay SPD); the energy it costs (or returns) is booked.
+        so they stay SPD); the energy it costs (or returns) is booked. A change that
+        returns energy is always admitted (it pays back a debt first); in debt, no
+        change that costs energy is.
         """
         cost = impedance_energy(new, error, error_rate) - impedance_energy(old, error, error_rate)
-        if cost <= self.energy:
+        if cost <= self.energy or cost <= 0.0:
             self.energy = min(self.capacity, self.energy - cost)
             return new
-        lam = self.energy / cost  # cost > energy >= 0, and the cost is linear in lam
+        lam = max(self.energy, 0.0) / cost  # cost > max(energy, 0) >= 0, and the cost is linear in lam
+        if lam == 0.0:
+            return old
         self.energy = 0.0
         return ImpedanceGains(
             old.stiffness + lam * (new.stiffness - old.stiffness),
             old.damping + lam * (new.damping - old.damping),
             old.inertia + lam * (new.inertia - old.inertia),
         )
+
+
+DEBT_DAMPING_RATIO = 1.0
+"""While the tank is in debt the arm's damping ratio is raised to at least this (critical damping) on every axis."""
+
+
+def with_damping_ratio_at_least(gains: ImpedanceGains, ratio: float) -> ImpedanceGains:
+    """``gains`` with each diagonal ``B*_ii`` raised to at least ``2 ratio sqrt(K*_ii M*_ii)`` (``gains`` itself if
+    none is below). B* is not part of the stored energy, so this costs the tank nothing; adding a non-negative
+    diagonal keeps B* symmetric positive semidefinite."""
+    k, m = np.diag(gains.stiffness), np.diag(gains.inertia)
+    raise_by = np.maximum(2.0 * ratio * np.sqrt(k * m) - np.diag(gains.damping), 0.0)
+    if not (raise_by > 0.0).any():
+        return gains
+    return ImpedanceGains.valid_by_construction(gains.stiffness, gains.damping + np.diag(raise_by), gains.inertia)

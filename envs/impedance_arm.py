@@ -29,7 +29,7 @@ from ..control import (
     pose_error,
 )
 from ..control.law import check_cartesian_shapes
-from ..control.passivity import EnergyTank
+from ..control.passivity import DEBT_DAMPING_RATIO, EnergyTank, impedance_energy, with_damping_ratio_at_least
 from ..control.so3 import cross3, so3_exp, so3_log
 from ..control.stability import DEFAULT_INERTIA_FLOOR, apply_inertia_floor
 from ..control.trajectory import CartesianSegment, JointSegment
@@ -229,7 +229,9 @@ class ImpedanceArm:
         self.feedback.reset()
         if self.tank is not None:
             self.tank.reset()
-        self._last_power = 0.0
+        # The tank's observer: (V, e) at the last booked instant and the feedback the law used since, (d,).
+        self._observed: tuple[float, np.ndarray] | None = None
+        self._port = np.zeros(self.gain_dim)
         self.set_external_wrench(None)
         self.set_external_joint_torque(None)
         self.unstable = False
@@ -366,8 +368,27 @@ class ImpedanceArm:
                 error, error_rate = pose_error(start, kinematics), start.twist - kinematics.jacobian @ qd
             else:
                 error, error_rate = start.position - q, start.velocity - qd
-            gains = self.tank.admit(self.gains, gains, error, error_rate)
+            self._book(error, error_rate)  # the policy step's last physics step, with the gains it ran on
+            admitted = self.tank.admit(self.gains, gains, error, error_rate)
+            if admitted is not gains:  # a scaled-back M* may lie below the floor: the floor wins, and is paid for
+                floored = self._floored(admitted, terms, kinematics)
+                if floored is not admitted:
+                    cost = impedance_energy(floored, error, error_rate) - impedance_energy(admitted, error, error_rate)
+                    self.tank.book(-cost)
+                gains = floored
+            if self.tank.in_debt:  # damping costs no stored energy and takes it out
+                gains = with_damping_ratio_at_least(gains, DEBT_DAMPING_RATIO)
+            self._observed = (impedance_energy(gains, error, error_rate), error)
         return gains
+
+    def _book(self, error: np.ndarray, error_rate: np.ndarray) -> None:
+        """Credit the tank with what the loop lost since the last booking beyond the port's work, with the gains in
+        force: ``-(V - V_last) + F^ᵀ (e - e_last)`` (F^ constant over a physics step, so its work is exact)."""
+        energy = impedance_energy(self.gains, error, error_rate)
+        if self._observed is not None:
+            last_energy, last_error = self._observed
+            self.tank.book(last_energy - energy + float(self._port @ (error - last_error)))
+        self._observed = (energy, error)
 
     def set_external_joint_torque(self, torque: np.ndarray | None) -> None:
         """Apply a persistent torque (n,), N·m, on the arm's joints; None clears it.
@@ -485,11 +506,12 @@ class ImpedanceArm:
                 tau = joint_impedance_torque(q, qd, self.target, self.gains, terms, tau_ext, check_shapes)
             if self.tank is not None:
                 target = self.target
-                twist = target.twist if self._cartesian else target.velocity
-                rate = kinematics.jacobian @ qd if self._cartesian else qd
-                power = self.tank.dissipated_power(self.gains, twist - rate)
-                self.tank.store(0.5 * (power + self._last_power) * self.dt)  # trapezoid rule
-                self._last_power = power
+                if self._cartesian:
+                    self._book(pose_error(target, kinematics), target.twist - kinematics.jacobian @ qd)
+                    self._port = self.wrench_feedback
+                else:
+                    self._book(target.position - q, target.velocity - qd)
+                    self._port = tau_ext
         except (NonFiniteError, np.linalg.LinAlgError):
             self.unstable = True
             clipped, tau = None, np.zeros(self.n)

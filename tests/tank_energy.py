@@ -60,8 +60,9 @@ class Rollout:
         return self.translational + self.rotational
 
     def excess(self) -> np.ndarray:
-        """``V + T - (V(0) + W + T(0))`` per policy step, J: positive where the bound is broken."""
-        total = self.impedance + self.tank
+        """``V + T - (V(0) + W + T(0))`` per policy step, J: positive where the bound is broken. A tank in debt
+        (``T < 0``) counts as empty: its debt is energy the arm has and nothing paid for."""
+        total = self.impedance + np.maximum(self.tank, 0.0)
         return total - (total[0] + self.work)
 
     def window_peaks(self, steps_per_window: int = 20) -> np.ndarray:
@@ -79,7 +80,7 @@ def _energy(obs_slices, obs: np.ndarray, info: dict, block: slice) -> float:
 
 def rollout(
     env_id: str = "impedance_gym/Reach-v0",
-    schedule: Callable[[np.ndarray, np.ndarray], float] | Sequence[float] = pumping(),
+    schedule: Callable[[np.ndarray, np.ndarray], float] | Sequence[float] | None = None,
     *,
     steps: int = 200,
     push: Sequence[float] = (20.0, 0.0, 0.0),
@@ -90,7 +91,9 @@ def rollout(
 ) -> Rollout:
     """Run ``steps`` policy steps of ``env_id`` (``ISSUE_KWARGS`` updated by ``kwargs``) with a zero trajectory
     action, the translational K* from ``schedule`` (a function of the observed translational offset and velocity,
-    or one value per step) and the force ``push`` (N, world frame) for the first ``push_steps`` steps."""
+    or one value per step; default the issue's :func:`pumping`) and the force ``push`` (N, world frame) for the
+    first ``push_steps`` steps."""
+    schedule = pumping() if schedule is None else schedule
     env = gym.make(env_id, **{**ISSUE_KWARGS, **kwargs})
     try:
         return _run(env, schedule, steps, np.asarray(push, float), push_steps, seed, rotational_stiffness)

@@ -103,6 +103,8 @@ def test_env_reports_tank_energy_and_limits_stiffening():
         energies.append(info["tank_energy"])
         stiffness.append(info["K"][0])
         assert not terminated
-    assert all(0.0 <= e <= 0.05 for e in energies)
+    # Never above the capacity; below zero only as a debt the tank recorded (the saturated arm gained energy).
+    assert all(e <= 0.05 for e in energies)
+    assert min(energies) >= -env.unwrapped.arm.tank.largest_debt
     assert min(stiffness[1::2]) < 2000.0  # the tank refused part of some stiffening
     env.close()
