@@ -9,9 +9,10 @@ A rollout applies a push for some policy steps and a gain schedule, and records 
   the push acts; F is constant within a physics step, so this is the work up to the site path's curvature within
   2 ms). It is recorded by wrapping the arm's per-physics-step ``compute_torque``, which runs once per physics step.
 
-Run as a script to print the issue's table (peak translational energy per 1 s window over 10 s)::
+Run as a script to print the issue's table (peak translational energy per 1 s window over 10 s), or with
+``--paths`` the per-path accounting of :func:`energy_paths`::
 
-    PYTHONPATH=<parent of the package> python tests/tank_energy.py
+    PYTHONPATH=<parent of the package> python tests/tank_energy.py [--paths]
 """
 
 from __future__ import annotations
@@ -162,10 +163,90 @@ def _summary(result: Rollout) -> str:
 
 
 def main() -> None:
+    import sys
+
+    if "--paths" in sys.argv:
+        for label, kwargs in (
+            ("default max_spring_wrench", {}),
+            ("max_spring_wrench=None", {"max_spring_wrench": None}),
+        ):
+            for passivity in ("none", "tank"):
+                paths = energy_paths(passivity=passivity, **kwargs)
+                print(f"{label:26s} {passivity:5s} " + " ".join(f"{k} {v:.3g}" for k, v in paths.items()), flush=True)
+        return
     for label, schedule, kwargs in ISSUE_ROWS:
         for passivity in ("none", "tank"):
             result = rollout(schedule=schedule, passivity=passivity, **kwargs)
             print(f"{label:38s} {passivity:5s} {_summary(result)}", flush=True)
+
+
+def energy_paths(steps: int = 200, **kwargs) -> dict[str, float]:
+    """Where the impedance energy of a rollout (the issue's pumping schedule by default) came from, J over the run,
+    accounted per physics step in error coordinates (V = ½ ėᵀ M* ė + ½ eᵀ K* e, 6-D, gains in force; diagnostic:
+    reads the arm's internals). ``dV = gain jumps + port + clipping - damper + segment starts + rest``:
+
+    * ``gain_jumps``: V's jumps where the gains in force change (what an ideal tank pays), ``>0`` parts summed;
+    * ``port``: ``F^ᵀ de``, the fed-back wrench's work on the error;
+    * ``clipping``: ``-ėᵀ M* J M⁻¹ (τ_applied - τ_cmd) dt``, the work of the torque saturation on the designed loop;
+    * ``damper``: ``ėᵀ B* ė dt`` (trapezoid), the designed dissipation (what 737b34c's tank credited);
+    * ``segment_starts``: what the rest is on the first physics step of each policy step (the trajectory's
+      discontinuities: a new segment keeps only the angular velocity along its own axis);
+    * ``rest``: the remainder (zero-order hold, one-step-old feedback, integrator), summed;
+    * ``observed_gain``: the largest ``V - V_obs`` mismatch between the impedance energy in error coordinates and
+      the issue's measure from the observation (v instead of ė: the target's own motion).
+    """
+    from impedance_gym.control import pose_error
+    from impedance_gym.control.passivity import impedance_energy
+
+    env = gym.make("impedance_gym/Reach-v0", **{**ISSUE_KWARGS, **kwargs})
+    base = env.unwrapped
+    arm = base.arm
+    totals = dict.fromkeys(("gain_jumps", "refunds", "port", "clipping", "damper", "segment_starts", "rest"), 0.0)
+    last: dict = {}
+    compute_torque = arm.compute_torque
+
+    def accounting():
+        tau = compute_torque()
+        q, qd = arm.data.qpos[arm.qpos_ids].copy(), arm.data.qvel[arm.dof_ids].copy()
+        terms, kinematics = arm.dynamics.compute(q, qd)
+        target, gains = arm.target, arm.gains
+        error, rate = pose_error(target, kinematics), target.twist - kinematics.jacobian @ qd
+        energy = impedance_energy(gains, error, rate)
+        damper = float(rate @ gains.damping @ rate)
+        if last:
+            before = impedance_energy(last["gains"], error, rate)
+            jump = energy - before
+            totals["gain_jumps" if jump > 0 else "refunds"] += jump
+            port = float(last["feedback"] @ (error - last["error"]))
+            clipping = last["clipping"] * arm.dt
+            dissipated = 0.5 * (damper + last["damper"]) * arm.dt
+            rest = before - last["energy"] - port - clipping + dissipated
+            totals["port"] += port
+            totals["clipping"] += clipping
+            totals["damper"] += dissipated
+            totals["segment_starts" if arm.substep == 1 else "rest"] += rest
+        dtau = arm.tau_applied - arm.tau_cmd
+        last.update(
+            gains=gains, error=error, energy=energy, damper=damper, feedback=arm.wrench_feedback.copy(),
+            clipping=-float(rate @ gains.inertia @ kinematics.jacobian @ np.linalg.solve(terms.mass_matrix, dtau)),
+        )  # fmt: skip
+        return tau
+
+    arm.compute_torque = accounting
+    slices = {name: base.observation_layout[name] for name in ("target_offset", "linear_velocity", "angular_velocity")}
+    obs, info = env.reset(seed=1)
+    schedule, mismatch = pumping(), 0.0
+    for step in range(steps):
+        base.set_external_wrench(np.r_[20.0, 0.0, 0.0, 0.0, 0.0, 0.0] if step < 10 else None)
+        offset = obs[slices["target_offset"]][:3].astype(np.float64)
+        velocity = obs[slices["linear_velocity"]].astype(np.float64)
+        obs, _, terminated, _, info = env.step(base.layout.encode(K=[schedule(offset, velocity)] * 3 + [50.0] * 3))
+        if terminated:
+            break
+        observed = _energy(slices, obs, info, slice(0, 3)) + _energy(slices, obs, info, slice(3, 6))
+        mismatch = max(mismatch, abs(last["energy"] - observed))
+    env.close()
+    return {**totals, "final_energy": last["energy"], "observed_mismatch": mismatch}
 
 
 if __name__ == "__main__":

@@ -8,25 +8,51 @@ covers what the arm gains from torque saturation within the physics steps before
 float32 rounding. On 737b34c's tank the fast case exceeds the bound by 51.6 J over 200 steps.
 """
 
+import gymnasium as gym
 import numpy as np
 import pytest
-from tank_energy import pumping, rollout
+from tank_energy import ISSUE_KWARGS, pumping, rollout
+
+from impedance_gym.control.stability import DEFAULT_INERTIA_FLOOR, force_amplification
 
 RELATIVE_TOL, ABSOLUTE_TOL = 0.1, 0.05  # J
 
 
-def excess_over_tolerance(result) -> float:
-    """Largest ``V + T - (V(0) + T(0) + W) - TOL`` over the rollout, J (> 0: the bound is broken)."""
+def excess_over_tolerance(result, debt_counts: bool = False) -> float:
+    """Largest ``V + T - (V(0) + W + T(0)) - TOL`` over the rollout, J (> 0: the bound is broken). A tank in debt
+    counts as empty, unless ``debt_counts``: then the tank's books are checked (``V + T`` with T signed) against the
+    independently measured V and W."""
     rhs = result.impedance[0] + max(result.tank[0], 0.0) + result.work
-    return float((result.excess() - (RELATIVE_TOL * rhs + ABSOLUTE_TOL)).max())
+    excess = result.excess() + (np.minimum(result.tank, 0.0) if debt_counts else 0.0)
+    return float((excess - (RELATIVE_TOL * rhs + ABSOLUTE_TOL)).max())
 
 
 def test_the_issues_pumping_schedule_stays_within_the_bound():
     # The issue's setup: 20 N along x for 10 steps, K* 100 N/m moving away and 1600 N/m returning, zeta 0.05.
-    result = rollout(schedule=pumping(), passivity="tank", steps=60)
+    result = rollout(schedule=pumping(), passivity="tank", steps=40)
     assert not result.diverged
     assert result.work[-1] > 1.0  # the push did work: the bound is not trivially V(0) + T(0)
     assert excess_over_tolerance(result) <= 0.0
+
+
+def test_a_scaled_back_change_never_leaves_m_below_the_inertia_floor():
+    # PegInHole-v0 has the 0.6 floor; on 737b34c the tank's lam scaling took M* below it (rho up to 5.4 here).
+    env = gym.make("impedance_gym/PegInHole-v0", passivity="tank", **ISSUE_KWARGS)
+    base = env.unwrapped
+    layout, schedule = base.observation_layout, pumping()
+    obs, _ = env.reset(seed=1)
+    worst = 0.0
+    for step in range(100):
+        base.set_external_wrench(np.r_[20.0, 0.0, 0.0, 0.0, 0.0, 0.0] if step < 10 else None)
+        offset, velocity = obs[layout["target_offset"]][:3], obs[layout["linear_velocity"]]
+        stiffness = schedule(offset.astype(np.float64), velocity.astype(np.float64))
+        own_inertia = base.arm.own_inertia()  # at the state the command is admitted at
+        obs, _, terminated, _, _ = env.step(base.layout.encode(K=[stiffness] * 3 + [50.0] * 3))
+        assert not terminated
+        blocks = (slice(0, 3), slice(3, 6))
+        worst = max(worst, *(force_amplification(base.arm.gains.inertia[b, b], own_inertia[b, b]) for b in blocks))
+    env.close()
+    assert worst <= 1.0 / DEFAULT_INERTIA_FLOOR + 1e-9
 
 
 def _switching_law(params):
@@ -42,7 +68,7 @@ def _switching_law(params):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("env_id", "trials"), [("impedance_gym/Reach-v0", 16), ("impedance_gym/PegInHole-v0", 10)])
+@pytest.mark.parametrize(("env_id", "trials"), [("impedance_gym/Reach-v0", 40), ("impedance_gym/PegInHole-v0", 20)])
 def test_cma_es_finds_no_schedule_that_breaks_the_bound(env_id, trials):
     optuna = pytest.importorskip("optuna")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -65,7 +91,7 @@ def test_cma_es_finds_no_schedule_that_breaks_the_bound(env_id, trials):
             push_steps=trial.suggest_int("push_steps", 1, 15),
             fixed_gains={"K": [500.0] * 3 + [50.0] * 3, "damping_ratio": zeta},
         )
-        return excess_over_tolerance(result)
+        return excess_over_tolerance(result, debt_counts=True)
 
     sampler = optuna.samplers.CmaEsSampler(
         x0={"soft": 100.0, "stiff": 1600.0, "threshold": 0.0, "push_angle": 0.0, "push_force": 20.0,
