@@ -77,7 +77,8 @@ class ArmControlConfig:
             fraction of the arm's own inertia (Lambda, or M(q) in joint space); below half of it
             the delayed force loop is unstable against stiff contact (see
             :mod:`impedance_gym.control.stability`). None disables the floor.
-        passivity: ``"tank"`` bounds the energy that gain changes inject with an energy tank
+        passivity: ``"tank"`` bounds the energy that gain changes inject with an energy tank that observes,
+            at every physics step, what the loop really loses
             (:mod:`impedance_gym.control.passivity`); ``"none"`` lets gains change freely.
         tank_capacity: the tank's capacity, J (it starts half full).
     """
@@ -262,7 +263,9 @@ class ImpedanceArm:
         """Start a new virtual-trajectory segment towards ``goal`` and switch to ``gains``.
 
         The gains in force may differ from ``gains``: M* is raised to the inertia floor,
-        and the energy tank (``passivity="tank"``) scales back changes it cannot pay for.
+        the energy tank (``passivity="tank"``) scales back changes it cannot pay for, and while it is in debt
+        (the loop gained energy no gain change paid for, e.g. under torque saturation) the damping ratio is raised
+        to at least :data:`~impedance_gym.control.passivity.DEBT_DAMPING_RATIO`; the floor holds after the tank.
 
         Args:
             goal: joint space, q* at the segment's end, shape (n,), rad; Cartesian,
@@ -356,7 +359,8 @@ class ImpedanceArm:
         return self._floored(gains, *self.dynamics.compute(q, qd))
 
     def _admitted_gains(self, gains: ImpedanceGains, start: CartesianTarget | JointTarget) -> ImpedanceGains:
-        """``gains`` raised to the inertia floor, then limited by the energy tank (each when enabled)."""
+        """``gains`` raised to the inertia floor, then limited by the energy tank (each when enabled); a change the
+        tank scales back is raised to the floor again (charged to the tank), and in debt B* is raised."""
         if self._floor_ratio() is None and self.tank is None:
             return gains
         q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]

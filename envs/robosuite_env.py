@@ -159,7 +159,8 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
             plant stay consistent. ``"default"``: the task's ``default_armature_scale`` (1, robosuite's
             armature, its ``RobotModel`` default ``5 / (i + 1)`` kg·m² on joint i, except where a task says).
         passivity, tank_capacity: ``"tank"`` limits the energy gain changes inject (J);
-            ``info["tank_energy"]`` then reports the tank.
+            ``info["tank_energy"]`` then reports the tank, J (negative: a debt, energy the arm gained that no gain
+            change paid for, e.g. under torque saturation; ``docs/stability.md``).
         inertia_floor: with force feedback, M* is raised to at least this fraction of the arm's
             own inertia Lambda (None: no floor; ``"default"``: the task's ``default_inertia_floor``).
             Below half of Lambda the delayed force loop chatters on stiff contact
