@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import impedance_gym  # noqa: F401
 from impedance_gym.control import ImpedanceGains
-from impedance_gym.control.passivity import EnergyTank, impedance_energy
+from impedance_gym.control.passivity import EnergyTank, impedance_energy, with_damping_ratio_at_least
 
 CAPACITY = 0.5  # J
 POLICY_PERIOD, DT = 0.05, 0.002
@@ -108,3 +108,33 @@ def test_env_reports_tank_energy_and_limits_stiffening():
     assert min(energies) >= -env.unwrapped.arm.tank.largest_debt
     assert min(stiffness[1::2]) < 2000.0  # the tank refused part of some stiffening
     env.close()
+
+
+def test_a_tank_in_debt_refuses_costly_changes_and_a_softening_pays_the_debt_back():
+    tank = EnergyTank(1.0, initial=0.5)
+    soft = ImpedanceGains.from_diagonal(100.0, 0.05, 1.0, dim=1)
+    stiff = ImpedanceGains.from_diagonal(300.0, 0.05, 1.0, dim=1)
+    error, rate = np.array([0.1]), np.array([0.0])
+    tank.book(-2.0)  # the loop gained 2 J that no gain change paid for
+    assert tank.energy == pytest.approx(-1.5) and tank.in_debt and tank.largest_debt == pytest.approx(1.5)
+    assert tank.admit(soft, stiff, error, rate) is soft  # stiffening costs 1 J: refused outright
+    assert tank.energy == pytest.approx(-1.5)
+    # Softening 300 -> 100 N/m at 10 cm returns 1 J: admitted, and it pays the debt down.
+    assert tank.admit(stiff, soft, error, rate) is soft
+    assert tank.energy == pytest.approx(-0.5)
+    tank.book(5.0)
+    assert tank.energy == 1.0 and not tank.in_debt and tank.largest_debt == pytest.approx(1.5)
+    tank.reset()
+    assert tank.energy == 0.5 and tank.largest_debt == 0.0
+
+
+def test_raising_the_damping_ratio_keeps_k_and_m_and_costs_the_tank_nothing():
+    gains = ImpedanceGains.from_diagonal([400.0, 100.0], [0.05, 2.0], [4.0, 1.0])
+    raised = with_damping_ratio_at_least(gains, 1.0)
+    # B* = 2 zeta sqrt(K* M*): 2 * sqrt(1600) = 80 on the first axis; the second is above already.
+    np.testing.assert_allclose(np.diag(raised.damping), [80.0, 2.0 * 2.0 * 10.0], rtol=1e-12)
+    assert np.array_equal(raised.stiffness, gains.stiffness)
+    assert np.array_equal(raised.inertia, gains.inertia)
+    error, rate = np.array([0.1, -0.2]), np.array([0.3, 0.1])
+    assert impedance_energy(raised, error, rate) == impedance_energy(gains, error, rate)
+    assert with_damping_ratio_at_least(raised, 1.0) is raised
