@@ -159,6 +159,12 @@ def _bench(args: argparse.Namespace) -> int:
         print(format_fuzz_table(counts))
         bad = sum(c.crashes + c.non_finite_obs for c in counts.values())
         return 1 if bad else 0
+    if args.learner:  # not part of "everything": it takes minutes (sbx compiles its updates)
+        from .train.learner_bench import run_learner_bench
+
+        run_learner_bench(ids=args.ids, env_steps=args.steps * 3)
+        if not (args.controller or args.envs or args.train or args.vector):
+            return 0
     everything = not (args.controller or args.envs or args.train or args.vector)
     if args.controller or everything:
         run_controller_bench(repeats=args.repeats, batches=args.batches)
@@ -741,6 +747,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--vector",
         action="store_true",
         help="UnitMass-v0 steps per CPU-second: one env beside its batched VectorEnv (--num-envs bodies)",
+    )
+    bench.add_argument(
+        "--learner",
+        action="store_true",
+        help="gradient updates/s of candidate off-policy learners (SB3, sb3-contrib, sbx) beside each arm task's "
+        "env steps/s, same run; run only when named",
     )
     bench.add_argument("--num-envs", type=int, default=256, help="--vector: bodies in the batch (default: %(default)s)")
     bench.add_argument(

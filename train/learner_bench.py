@@ -218,3 +218,25 @@ def format_learner_table(rows: Sequence[LearnerRow]) -> str:
             f"| {utd:.2f} | {'yes' if utd >= 1.0 else 'no'} |"
         )
     return "\n".join(lines)
+
+
+def arm_tasks() -> tuple[str, ...]:
+    """The robosuite contact tasks (a card with an oracle): the default ids of ``bench --learner``."""
+    from ..envs import task_cards
+
+    return tuple(card.id for card in task_cards() if card.backend == "robosuite" and card.oracle is not None)
+
+
+def run_learner_bench(ids: Sequence[str] | None = None, env_steps: int = 300, calls: int = 5) -> str:
+    """Measure, print and return the ``bench --learner`` table (with the load average, as every bench does)."""
+    import os
+
+    table = format_learner_table(learner_bench(ids or arm_tasks(), env_steps=env_steps, calls=calls))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(
+        f"Learner throughput against the env's: gradient updates per CPU-second of each candidate (batch 256, after "
+        f"{WARMUP_CALLS} warm-up calls, {calls} timed) beside the env's steps per CPU-second ({env_steps} "
+        f"random-action steps, variable_kd), one torch thread. Load average at the end: {load:.2f}.\n{table}",
+        flush=True,
+    )
+    return table
