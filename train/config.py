@@ -181,6 +181,21 @@ def hyperparams_path(env_id: str, algo: str) -> str:
     return f"{HYPERPARAMS_DIR}/{env_name(env_id)}/{algo}.yml"
 
 
+def recorded_hyperparams_file(env_id: str, algo: str) -> str:
+    """The YAML of ``env_id`` and ``algo`` as a run records it (``TrainConfig.hyperparams_file``): relative to the
+    ``impedance_gym`` package, e.g. ``train/hyperparams/Door-v0/sac.yml``, so no machine's path ships."""
+    return f"train/{hyperparams_path(env_id, algo)}"
+
+
+def resolve_hyperparams_file(recorded: str) -> Path:
+    """The file a recorded ``hyperparams_file`` names: a package-relative one (what runs record) under this
+    installation of ``impedance_gym``; an absolute one (runs recorded before the change) unchanged."""
+    path = Path(recorded)
+    if path.is_absolute():
+        return path
+    return Path(str(resources.files("impedance_gym"))).joinpath(*path.parts)
+
+
 def read_hyperparams_file(env_id: str, algo: str) -> tuple[dict[str, Any], dict[str, Any], str]:
     """``(hyperparams, run, location)`` from the shipped YAML of ``env_id`` and ``algo``.
 
@@ -261,7 +276,8 @@ class TrainConfig:
         env_kwargs: keyword arguments of ``gym.make`` (they include ``gains``).
         hyperparams: the rl-zoo3 entry, with ``n_timesteps``/``n_envs``/``env_kwargs`` set to the values above.
         run: this trainer's settings.
-        hyperparams_file: the YAML the hyperparameters came from.
+        hyperparams_file: the YAML the hyperparameters came from, relative to the ``impedance_gym`` package
+            (:func:`recorded_hyperparams_file`; :func:`resolve_hyperparams_file` gives the file).
     """
 
     env_id: str
@@ -347,7 +363,7 @@ def resolve_config(
         env_kwargs=kwargs,
         hyperparams=merged,
         run=settings,
-        hyperparams_file=location,
+        hyperparams_file=recorded_hyperparams_file(env_id, algo),
     )
 
 

@@ -37,7 +37,7 @@ from .callbacks import (
     save_snapshot,
     write_json,
 )
-from .config import TrainConfig, check_threads, read_config, write_yaml
+from .config import TrainConfig, check_threads, read_config, resolve_hyperparams_file, write_yaml
 from .envs import make_eval_env, make_training_env
 from .exceptions import (
     ConfigMismatchError,
@@ -296,6 +296,7 @@ def _build_model(config: TrainConfig, venv: Any, layout: RunLayout, pointer: dic
     try:
         return cls(env=venv, seed=config.seed, **common, **kwargs)
     except TypeError as error:
+        source = resolve_hyperparams_file(config.hyperparams_file)
         raise InvalidHyperparamsError(
-            f"{config.algo} rejects a hyperparameter (from {config.hyperparams_file} or its overrides): {error}"
+            f"{config.algo} rejects a hyperparameter (from {source} or its overrides): {error}"
         ) from error

@@ -34,4 +34,4 @@ run:
   torch_threads: 1
   device: cpu
   vec_env: subproc
-hyperparams_file: /work/main/train/hyperparams/PegInHole-v0/sac.yml
+hyperparams_file: train/hyperparams/PegInHole-v0/sac.yml

@@ -53,4 +53,4 @@ run:
   torch_threads: 1
   device: cpu
   vec_env: dummy
-hyperparams_file: /work/main/train/hyperparams/PegInHole-v1/ppo.yml
+hyperparams_file: train/hyperparams/PegInHole-v1/ppo.yml

@@ -36,4 +36,4 @@ run:
   torch_threads: 1
   device: cpu
   vec_env: vector
-hyperparams_file: /work/main/train/hyperparams/UnitMass-v1/ppo.yml
+hyperparams_file: train/hyperparams/UnitMass-v1/ppo.yml
