@@ -9,6 +9,7 @@ ENV_ID = "impedance_gym/PegInHole-v1"
 FIXED = {"fixed_gains": {"K": [500, 500, 2500, 50, 50, 50], "damping_ratio": 1.5}}
 
 
+@pytest.mark.slow  # 8 PegInHole-v1 episodes of up to 170 steps: 8-9 s on 2 shared cores
 def test_large_noise_breaks_the_part_and_no_noise_mostly_does_not() -> None:
     # Measured on seeds 5000-5029: std 0.22 on every slice at residual_scale 0.2 broke the part in 30 of 30 episodes
     # (mean length 49 steps); without noise (the scripted start at these gains) in 8 of 30, 18 of 30 successes.
@@ -18,6 +19,7 @@ def test_large_noise_breaks_the_part_and_no_noise_mostly_does_not() -> None:
     assert quiet.broken <= 2 and quiet.success >= 1 and quiet.mean_length > 140
 
 
+@pytest.mark.slow  # 4 PegInHole-v1 episodes of 170 steps: 6-7 s on 2 shared cores
 def test_noise_on_the_gains_of_a_fixed_gain_env_is_no_noise() -> None:
     # gains="fixed" has no gain slices: noise "on gains" must then change nothing (the same episodes as std 0).
     on_gains = probe(ENV_ID, gains="fixed", residual_scale=0.2, std=0.5, on="gains", episodes=2, env_kwargs=FIXED)

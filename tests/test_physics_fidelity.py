@@ -146,8 +146,18 @@ def _law_torque(arm, dynamics):
     return joint_impedance_torque(q, qd, arm.target, arm.gains, terms, kinematics.jacobian.T @ arm.wrench_feedback)
 
 
-@pytest.mark.parametrize("gains", GAINS_MODES)
-@pytest.mark.parametrize("env_id", ALL_IDS)
+def _model_source_cases() -> list:
+    """Every (id, gains mode). The fast tier keeps variable_full (every gain varies) on every id and all modes on
+    Reach-v0 and the numpy ids; the slow tier has the rest (each arm case builds three scenes: 2-5 s)."""
+    cases = []
+    for env_id in ALL_IDS:
+        for gains in GAINS_MODES:
+            fast = gains == "variable_full" or env_id in (REACH, *UNIT_MASS_IDS)
+            cases.append(pytest.param(env_id, gains, marks=() if fast else pytest.mark.slow))
+    return cases
+
+
+@pytest.mark.parametrize(("env_id", "gains"), _model_source_cases())
 def test_model_sources_give_the_same_torque(env_id, gains):
     """At the same state (each of a seeded rollout's first steps), and over the first steps of the same seeded
     rollout run once with each source. On main robosuite's air drag made them differ by up to 8 %."""

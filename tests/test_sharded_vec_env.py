@@ -34,7 +34,7 @@ def test_shard_bounds_split_evenly_and_reject_bad_process_counts():
             shard_bounds(4, processes)
 
 
-@pytest.mark.parametrize("processes", [2, 3])
+@pytest.mark.parametrize("processes", [2, pytest.param(3, marks=pytest.mark.slow)])  # 3: two more workers
 def test_steps_match_a_dummy_vec_env_through_resets(processes):
     reference, sharded = DummyVecEnv(short_episodes(5)), ShardedVecEnv(short_episodes(5), processes=processes)
     try:
@@ -82,6 +82,7 @@ def test_per_env_calls_reach_the_env_they_name():
         venv.close()
 
 
+@pytest.mark.slow  # starts 8 worker processes: 12-18 s on 2 shared cores
 def test_a_worker_error_is_raised_here_with_its_traceback_and_the_env_stays_usable():
     venv = ShardedVecEnv(short_episodes(2), processes=2)
     try:
@@ -116,6 +117,7 @@ def test_a_worker_error_is_raised_here_with_its_traceback_and_the_env_stays_usab
     assert set(mp.active_children()) == before  # the worker was shut down with the error
 
 
+@pytest.mark.slow  # 7-12 s on 2 shared cores (worker start-up)
 def test_close_ends_the_workers_and_is_idempotent():
     venv = ShardedVecEnv(short_episodes(3), processes=3)
     processes = list(venv.processes)
@@ -139,6 +141,7 @@ def test_bad_process_counts_are_rejected_before_any_env_is_built(monkeypatch):
         resolve_config(UNIT_MASS, "ppo", n_envs=2, run={"vec_env": "sharded", "processes": 0})
 
 
+@pytest.mark.slow  # 6-7 s on 2 shared cores (worker start-up)
 def test_the_training_env_of_a_sharded_run_is_split_over_its_processes(tmp_path):
     config = resolve_config(
         UNIT_MASS, "ppo", n_envs=3, run={"vec_env": "sharded", "processes": 2, "eval_freq": 0, "checkpoint_freq": 0}

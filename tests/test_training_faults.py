@@ -189,6 +189,7 @@ def test_ppo_on_unit_mass_survives_runaway_faults():
     assert_parameters_finite(model)
 
 
+@pytest.mark.slow  # learning (SAC, 240 steps): 2.3-4.6 s on 2 shared cores; PPO covers runaway faults fast
 def test_sac_on_unit_mass_survives_runaway_faults():
     faults = (30, 100)
     model, recorder = run_sb3(
@@ -200,6 +201,7 @@ def test_sac_on_unit_mass_survives_runaway_faults():
     assert_parameters_finite(model)
 
 
+@pytest.mark.slow  # learning on a robosuite scene: 4.0-4.6 s on 2 shared cores
 def test_ppo_on_a_robosuite_env_survives_nan_velocities():
     limit = TIME_LIMIT[ROBOSUITE_ENV]
     faults = (20, limit + 40)  # a fault, a full episode, another fault
@@ -245,7 +247,11 @@ def wrapper_module():
     ("algo", "hyperparams"),
     [
         ("ppo", {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": "dict(net_arch=[32, 32])"}),
-        ("sac", {"learning_starts": 50, "batch_size": 32, "policy_kwargs": "dict(net_arch=[32, 32])"}),
+        pytest.param(  # SAC: 3.1-6.3 s on 2 shared cores
+            "sac",
+            {"learning_starts": 50, "batch_size": 32, "policy_kwargs": "dict(net_arch=[32, 32])"},
+            marks=pytest.mark.slow,
+        ),
     ],
 )
 def test_train_run_survives_injected_faults(tmp_path, wrapper_module, algo, hyperparams):

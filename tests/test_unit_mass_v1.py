@@ -164,6 +164,7 @@ def test_without_the_vibrations_the_guarded_press_succeeds_at_any_fixed_gains(K,
     assert success == 1.0
 
 
+@pytest.mark.slow  # 5.6-7.3 s on 2 shared cores
 def test_the_hand_schedule_beats_soft_and_stiff_fixed_gains_for_the_predicted_reasons():
     soft = gym.make(ENV_ID, gains="fixed", fixed_gains={"K": 300.0, "damping_ratio": 0.5})
     stiff = gym.make(ENV_ID, gains="fixed", fixed_gains={"K": 3000.0, "damping_ratio": 2.0})
