@@ -40,17 +40,24 @@ MACHINE_PATH = re.compile(rb"/(?:work|home|root|tmp|usr|opt|mnt|srv|var|Users)/[
 """In binary data (pickles, tensors), where any byte may be a slash: a path under a usual root folder."""
 
 
-def _skipped(folder: Path) -> bool:
-    parts = folder.relative_to(ROOT).parts
-    hidden = any(p.startswith(".") or p.endswith(".egg-info") or p == "__pycache__" for p in parts)
-    return bool(parts) and (parts[0] in NOT_SHIPPED or hidden)
+def _skipped(name: str, top: bool) -> bool:
+    return name.startswith(".") or name.endswith(".egg-info") or name == "__pycache__" or (top and name in NOT_SHIPPED)
+
+
+def tree_python_files() -> list[Path]:
+    """The ``.py`` files of the package's folders (not descending into tests/, docs/, .venv/, .git/, ...)."""
+    found = []
+    for folder, subfolders, files in os.walk(ROOT):
+        subfolders[:] = [name for name in subfolders if not _skipped(name, top=Path(folder) == ROOT)]
+        found += [Path(folder) / name for name in files if name.endswith(".py")]
+    return sorted(found)
 
 
 def source_modules() -> list[str]:
     """Dotted names of every module of the source tree (``impedance_gym.envs.door_v0``, ...), sorted."""
     names = []
-    for path in ROOT.rglob("*.py"):
-        if _skipped(path.parent) or path == ROOT / "setup.py":
+    for path in tree_python_files():
+        if path == ROOT / "setup.py":
             continue
         parts = path.relative_to(ROOT).with_suffix("").parts
         if parts[-1] == "__init__":
@@ -111,7 +118,7 @@ def _paths_in(blob: bytes) -> list[str]:
 def test_every_folder_of_modules_is_a_package():
     # setup.py ships every folder with an __init__.py; a folder of modules without one (an implicit namespace
     # package) imports from the tree but is left out of the wheel.
-    folders = {path.parent for path in ROOT.rglob("*.py") if not _skipped(path.parent)}
+    folders = {path.parent for path in tree_python_files()}
     missing = sorted(
         str(folder.relative_to(ROOT))
         for folder in folders | {parent for f in folders for parent in f.parents if ROOT in parent.parents}
