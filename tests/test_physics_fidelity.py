@@ -39,6 +39,28 @@ UNIT_MASS_IDS = (UNIT_MASS, "impedance_gym/UnitMass-v1")  # one numpy body: no r
 STATIC_TOL, DYNAMIC_TOL, MODEL_TOL = 0.03, 0.10, 1e-4
 
 
+class DefaultEnvs:
+    """``gym.make(env_id)`` with no keyword arguments, built once per id for this module (a robosuite scene costs
+    0.2-0.5 s to build). Every test that takes one resets it first; reset clears the external wrench and any
+    divergence (test_env_conformance's module-scoped env relies on the same)."""
+
+    def __init__(self) -> None:
+        self.envs: dict[str, gym.Env] = {}
+
+    def __call__(self, env_id: str) -> gym.Env:
+        if env_id not in self.envs:
+            self.envs[env_id] = gym.make(env_id)
+        return self.envs[env_id]
+
+
+@pytest.fixture(scope="module")
+def default_env():
+    envs = DefaultEnvs()
+    yield envs
+    for env in envs.envs.values():
+        env.close()
+
+
 # -- 1. the spring-wrench bound ----------------------------------------------------------------------------
 @pytest.mark.parametrize("stiffness", [50.0, 150.0, 500.0, 2000.0])
 def test_a_constant_push_deflects_by_force_over_stiffness(stiffness):
@@ -124,14 +146,13 @@ def test_bad_spring_bounds_raise_typed_errors():
 
 # -- 2. fluid drag and the model sources -------------------------------------------------------------------
 @pytest.mark.parametrize("env_id", ARM_IDS)
-def test_scenes_have_no_fluid_drag(env_id):
-    env = gym.make(env_id)
+def test_scenes_have_no_fluid_drag(env_id, default_env):
+    env = default_env(env_id)
     env.reset(seed=0)
     env.step(np.random.default_rng(0).uniform(-1, 1, env.action_space.shape))
     base = env.unwrapped
     assert base.model.opt.density == 0.0 and base.model.opt.viscosity == 0.0
     assert not base.data.qfrc_fluid.any()
-    env.close()
 
 
 def _law_torque(arm, dynamics):
@@ -205,8 +226,8 @@ FORCE_LIMITS = {UNIT_MASS: 25.0, "impedance_gym/UnitMass-v1": 25.0, REACH: None,
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
-def test_every_task_reports_its_force_limit_and_the_per_physics_step_peak_force(env_id):
-    env = gym.make(env_id)
+def test_every_task_reports_its_force_limit_and_the_per_physics_step_peak_force(env_id, default_env):
+    env = default_env(env_id)
     assert env.unwrapped.force_limit == FORCE_LIMITS[env_id]
     _, info = env.reset(seed=0)
     assert info["peak_contact_force"] == 0.0
@@ -218,7 +239,6 @@ def test_every_task_reports_its_force_limit_and_the_per_physics_step_peak_force(
     else:  # the push is part of the true external force on the tool at every physics step
         assert info["peak_contact_force"] == pytest.approx(push, rel=1e-6)
         assert info["peak_contact_force"] >= np.linalg.norm(info["contact_wrench"][:3]) - 1e-9
-    env.close()
 
 
 def test_the_peak_is_over_physics_steps_not_a_sample_at_the_step_end():
@@ -252,7 +272,7 @@ def time_fraction(env, obs):
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
-def test_the_episode_length_follows_max_episode_steps(env_id):
+def test_the_episode_length_follows_max_episode_steps(env_id, default_env):
     steps = 12
     # UnitMass-v0 and -v1 have a vector entry point, so no registered wrapper can tell them the limit: episode_steps
     extra = {"episode_steps": steps} if env_id in UNIT_MASS_IDS else {}
@@ -270,23 +290,22 @@ def test_the_episode_length_follows_max_episode_steps(env_id):
     if env_id == REACH:  # one lap of the circle takes the episode
         np.testing.assert_allclose(base.path(steps / base.control_freq)[0], base.path(0.0)[0], atol=1e-12)
     env.close()
-    assert gym.make(env_id).unwrapped.episode_steps == gym.spec(env_id).max_episode_steps
+    assert default_env(env_id).unwrapped.episode_steps == gym.spec(env_id).max_episode_steps
 
 
 # -- 5. divergence and errors ------------------------------------------------------------------------------
 @pytest.mark.parametrize("env_id", ARM_IDS)
-def test_a_value_error_in_our_code_propagates(env_id):
+def test_a_value_error_in_our_code_propagates(env_id, default_env, monkeypatch):
     """On main any ValueError in the physics step was reported as sim_unstable."""
-    env = gym.make(env_id)
+    env = default_env(env_id)
     env.reset(seed=0)
 
     def broken():
         raise ShapeError("tau", (7,), (6,))
 
-    env.unwrapped.arm.compute_torque = broken
+    monkeypatch.setattr(env.unwrapped.arm, "compute_torque", broken)  # undone after the test: the env is shared
     with pytest.raises(ShapeError, match=r"^tau must have shape \(7,\), got \(6,\)$"):
         env.step(np.zeros(env.action_space.shape))
-    env.close()
 
 
 def _diverge(env, action_rng, prefix: int):
@@ -307,15 +326,14 @@ def _diverge(env, action_rng, prefix: int):
 
 
 @pytest.mark.parametrize("env_id", ARM_IDS)
-def test_ee_wrench_is_fresh_on_a_diverged_step(env_id):
-    env = gym.make(env_id)
+def test_ee_wrench_is_fresh_on_a_diverged_step(env_id, default_env):
+    env = default_env(env_id)
     env.reset(seed=0)
     _, info, previous = _diverge(env, np.random.default_rng(0), 2)
     assert info["sim_unstable"] and not info["is_success"]
     np.testing.assert_array_equal(info["ee_wrench"], env.unwrapped._measure_wrench())
     # On main the diverged step's ee_wrench was a copy of the step before's.
     assert not np.array_equal(info["ee_wrench"], previous["ee_wrench"], equal_nan=True)
-    env.close()
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
