@@ -2,7 +2,7 @@
 #
 #   make demo      build .venv if needed, then evaluate the shipped UnitMass-v1 agents against fixed gains (replaces runs/demo/)
 #   make report-screenshot   headless-Chromium screenshot of runs/demo/report.html -> runs/demo/report.png
-#   make test      build .venv if needed, then ruff and the fast test tier (under 90 s on 2 cores)
+#   make test      build .venv if needed, then ruff and the fast test tier (pytest -n 2 -m "not slow")
 #   make test-all  the fast tier, then the slow tier (learning tests, long fuzzing, CLI subprocess runs, Ray)
 #
 # Variables: PYTHON (interpreter that creates .venv, default python3), VENV, EXTRAS, MUJOCO_GL.
