@@ -34,6 +34,7 @@ from ..control.so3 import cross3, so3_exp, so3_log
 from ..control.stability import DEFAULT_INERTIA_FLOOR, apply_inertia_floor
 from ..control.trajectory import CartesianSegment, JointSegment
 from ..control.validation import as_array
+from . import law_kernel
 from .dynamics.mujoco_model import MujocoArmModel, PerturbedArmModel
 from .feedback import (
     ForceTorqueSensorFeedback,
@@ -179,6 +180,7 @@ class ImpedanceArm:
         self._cartesian = config.space == "cartesian"
         self._qpos, self._qvel = data.qpos, data.qvel
         self._qpos_index, self._dof_index = _as_slice(self.qpos_ids), _as_slice(self.dof_ids)
+        self._compiled = _CompiledStep.build(self)
         self.reset()
 
     # -- construction ---------------------------------------------------------------------------
@@ -453,6 +455,11 @@ class ImpedanceArm:
         law runs as its compiled copy (:mod:`~impedance_gym.envs.law_kernel`), which defers to the
         reference law wherever that handles a special case.
         """
+        compiled = self._compiled
+        if compiled is not None and self.substep and self.external_wrench is None and self.tank is None:
+            tau = compiled.step(self)
+            if tau is not None:
+                return tau
         if self.external_wrench is not None:
             self._apply_external_wrench()
         if self.substep:  # cfrc_ext holds the last physics step's forces: at substep 0, the previous segment's
@@ -499,6 +506,141 @@ class ImpedanceArm:
             clipped = bool((self.tau_applied != tau).any())
         self.clipped_steps += clipped
         return self.tau_applied
+
+
+class _CompiledStep:
+    """The Python path of :meth:`ImpedanceArm.compute_torque` after a policy step's first physics step, as one
+    compiled call (:func:`~impedance_gym.envs.law_kernel.cartesian_physics_step`): Cartesian space, the exact
+    ``mujoco`` model, F/T feedback without imperfections or none, no applied wrench, no energy tank.
+
+    Its first step is checked against the Python path at the same state, bit for bit; on any difference (another
+    numpy build's BLAS, say) it turns itself off and the Python path runs on. A step whose factorisation fails or
+    whose torque is not finite also runs the Python path, which handles it.
+    """
+
+    def __init__(self, arm: ImpedanceArm, functions: np.ndarray) -> None:
+        m, d = arm.model, arm.data
+        feedback = arm.feedback
+        self.functions = functions
+        site = arm.site_id
+        dims = np.zeros(law_kernel.DIM_SIZE, dtype=np.int64)
+        dims[: law_kernel.DIM_SITE] = (m.nq, m.nv, m.nM, m.nbody, m.nsite, m.nsensordata)
+        dims[law_kernel.DIM_SITE], dims[law_kernel.DIM_SITE_BODY] = site, m.site_bodyid[site]
+        consts = np.zeros(law_kernel.consts_size(arm.n))
+        n = arm.n
+        consts[:n], consts[n : 2 * n] = arm.torque_low, arm.torque_high
+        consts[2 * n : 3 * n] = arm.dynamics.frictionloss
+        if isinstance(feedback, ForceTorqueSensorFeedback):
+            dims[law_kernel.DIM_FEEDBACK] = law_kernel.FEEDBACK_FT
+            dims[law_kernel.DIM_FT_SITE], dims[law_kernel.DIM_FT_BODY] = feedback.site_id, feedback.body_id
+            dims[law_kernel.DIM_FORCE_ADR] = feedback._force_adr.start
+            dims[law_kernel.DIM_TORQUE_ADR] = feedback._torque_adr.start
+            tool = consts[4 * n :]
+            tool[:3], tool[3:12], tool[12] = (
+                feedback.tool_com_local,
+                feedback.tool_inertia_local.ravel(),
+                feedback.tool_mass,
+            )
+        else:
+            dims[law_kernel.DIM_FEEDBACK] = law_kernel.FEEDBACK_NONE
+        self.dims, self.consts = dims, consts
+        buffers = (d.qpos, d.qvel, d.qM, d.qfrc_bias, d.qfrc_passive, d.site_xpos, d.site_xmat, d.sensordata,
+                   d.cfrc_ext, d.xmat, d.xpos)  # fmt: skip
+        self._buffers = buffers  # the views stay alive with their addresses
+        self.pointers = np.array([m._address, d._address] + [b.ctypes.data for b in buffers], dtype=np.int64)
+        self.qpos_ids = np.asarray(arm.qpos_ids, dtype=np.int64)
+        self.dof_ids = np.asarray(arm.dof_ids, dtype=np.int64)
+        self.tool_ids = np.asarray(arm.tool_body_ids, dtype=np.int64)
+        self.work = np.empty(m.nv * m.nv + 12 * m.nv)
+        self.params = np.empty(law_kernel.params_size(n))
+        self.contact = np.zeros(3)
+        self._packed: tuple = (None, None, None)
+        self._qd_scaled = np.empty(n)
+        self._friction_velocity = arm.dynamics._friction_velocity
+        self.verified = False
+
+    @classmethod
+    def build(cls, arm: ImpedanceArm) -> _CompiledStep | None:
+        """The compiled step for ``arm``, or None where it does not apply (the Python path then always runs)."""
+        feedback = arm.feedback
+        if arm.config.space != "cartesian" or type(arm.dynamics) is not MujocoArmModel:
+            return None
+        if not (
+            isinstance(feedback, NoFeedback) or (isinstance(feedback, ForceTorqueSensorFeedback) and feedback._plain)
+        ):
+            return None
+        functions = law_kernel.native_functions()
+        return None if functions is None else cls(arm, functions)
+
+    def _pack(self, arm: ImpedanceArm) -> None:
+        segment, gains, posture = arm.segment, arm.gains, arm.posture
+        p, n = self.params, arm.n
+        p[0:28] = segment.sample_knots.ravel()
+        p[28:37], p[37:46], p[46:55] = (
+            segment.start_rotation.ravel(),
+            segment.skew_start.ravel(),
+            segment.skew2_start.ravel(),
+        )
+        p[55] = segment.duration
+        p[56:92], p[92:128], p[128:164] = gains.stiffness.ravel(), gains.damping.ravel(), gains.inertia_inv.ravel()
+        p[164 : 164 + n], p[164 + n : 164 + 2 * n] = posture.position, posture.stiffness
+        p[164 + 2 * n : 164 + 3 * n] = posture.damping
+        self._packed = (segment, gains, posture)
+
+    def step(self, arm: ImpedanceArm) -> np.ndarray | None:
+        """One physics step (substep > 0); None if the Python path must run it (nothing changed then)."""
+        packed = self._packed
+        if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
+            self._pack(arm)
+        if not self.verified:
+            return self._verify(arm)
+        n = arm.n
+        qd_scaled = np.divide(arm._qvel[arm._dof_index], self._friction_velocity, out=self._qd_scaled)
+        tanh_qd = np.tanh(qd_scaled, out=qd_scaled)
+        contact = self.contact
+        contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
+        out = np.empty(2 * n + 6)
+        elapsed = arm.substep * arm.dt
+        status, clipped = law_kernel.cartesian_physics_step(
+            self.functions, self.pointers, self.dims, self.qpos_ids, self.dof_ids, self.tool_ids, self.consts,
+            self.params, tanh_qd, elapsed, True, contact, self.work, out,
+        )  # fmt: skip
+        if status != OK:
+            return None
+        arm.peak_contact_force, arm._contact_force_sum = float(contact[0]), float(contact[1])
+        arm._contact_force_count = int(contact[2])
+        arm._target_at, arm._target = (arm.segment, elapsed), None
+        arm.substep += 1
+        arm.tau_cmd, arm.tau_applied, arm.wrench_feedback = out[:n], out[n : 2 * n], out[2 * n :]
+        arm.clipped_steps += clipped
+        return arm.tau_applied
+
+    _STATE = ("substep", "peak_contact_force", "_contact_force_sum", "_contact_force_count", "clipped_steps",
+              "_target_at", "_target", "tau_cmd", "tau_applied", "wrench_feedback", "unstable")  # fmt: skip
+    _RESULT = ("tau_cmd", "tau_applied", "wrench_feedback", "peak_contact_force", "_contact_force_sum", "clipped_steps")
+
+    def _verify(self, arm: ImpedanceArm) -> np.ndarray | None:
+        """Run the compiled step and the Python path at this state; keep the compiled one if they agree bit for
+        bit. Returns None (the caller runs the Python path, for real, after this)."""
+        saved = [getattr(arm, name) for name in self._STATE]
+        self.verified = True
+        if self.step(arm) is None:  # a case the Python path handles: try again at the next step
+            self.verified = False
+            return None
+        mine = [np.copy(getattr(arm, name)) for name in self._RESULT]
+        for name, value in zip(self._STATE, saved, strict=True):
+            setattr(arm, name, value)
+        compiled, arm._compiled = arm._compiled, None
+        try:
+            arm.compute_torque()
+        finally:
+            arm._compiled = compiled
+        same = all(np.array_equal(a, getattr(arm, b)) for a, b in zip(mine, self._RESULT, strict=True))
+        for name, value in zip(self._STATE, saved, strict=True):
+            setattr(arm, name, value)
+        if not same:
+            arm._compiled = None  # another BLAS or libm: the Python path from now on
+        return None
 
 
 def _as_slice(ids: np.ndarray) -> slice | np.ndarray:

@@ -16,10 +16,17 @@ not finite, the kernel reports it and the caller runs the reference law, which h
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+from .feedback import _compensate
 
 OK, FACTORISATION_FAILED, NOT_FINITE = 0, 1, 2
 """Kernel status codes."""
@@ -226,3 +233,246 @@ def cartesian_torque(
         clipped = clipped or bounded != value
         tau_clipped[k] = bounded
     return (OK if finite else NOT_FINITE), clipped
+
+
+# -- the whole physics step of the law, compiled (mujoco model, F/T or no feedback) ---------------------------------
+#
+# ImpedanceArm's Python path reads the model terms and the kinematics with five MuJoCo calls, the F/T sensor with
+# two more, and passes some thirty arrays to cartesian_torque: about forty microseconds of call overhead per
+# physics step. The kernel below does the same calls from compiled code, through the same C functions (libmujoco's
+# mj_fullM, mj_jacSite, mj_jacDot, mj_objectAcceleration, mj_objectVelocity, and numpy's own BLAS for the two
+# products numpy computed with it), so every number is bit-identical to the Python path's.
+
+
+@intrinsic
+def _ccall(typingctx, function, arguments):
+    """Call the C function at address ``function`` (int64) with ``arguments``, a tuple of int64 (pointers),
+    int32 and float64 values, in the platform's C calling convention; returns nothing."""
+    signature = types.void(function, arguments)
+
+    def codegen(context, builder, sig, llargs):
+        address, values = llargs
+        argument_types = [context.get_value_type(t) for t in sig.args[1].types]
+        pointer = builder.inttoptr(address, ir.FunctionType(ir.VoidType(), argument_types).as_pointer())
+        builder.call(pointer, [builder.extract_value(values, i) for i in range(len(argument_types))])
+        return context.get_dummy_value()
+
+    return signature, codegen
+
+
+@intrinsic
+def _ccall_double(typingctx, function, arguments):
+    """As :func:`_ccall`, for a C function returning a double."""
+    signature = types.float64(function, arguments)
+
+    def codegen(context, builder, sig, llargs):
+        address, values = llargs
+        argument_types = [context.get_value_type(t) for t in sig.args[1].types]
+        pointer = builder.inttoptr(address, ir.FunctionType(ir.DoubleType(), argument_types).as_pointer())
+        return builder.call(pointer, [builder.extract_value(values, i) for i in range(len(argument_types))])
+
+    return signature, codegen
+
+
+@intrinsic
+def _as_float_pointer(typingctx, address):
+    """``address`` (int64) as a ``double*`` for ``numba.carray``."""
+    signature = types.CPointer(types.float64)(address)
+
+    def codegen(context, builder, sig, llargs):
+        return builder.inttoptr(llargs[0], context.get_value_type(sig.return_type))
+
+    return signature, codegen
+
+
+def _address(function) -> int:
+    return ctypes.cast(function, ctypes.c_void_p).value
+
+
+@functools.cache
+def native_functions() -> np.ndarray | None:
+    """Addresses of the C functions :func:`cartesian_physics_step` calls, int64 (:data:`NATIVE_FUNCTIONS` order),
+    or None where one is not found (the caller then keeps the Python path).
+
+    libmujoco is the library the ``mujoco`` bindings load; the BLAS is numpy's own (the one ``ndarray.dot`` and
+    ``np.linalg.norm`` call), found beside numpy. The caller checks the compiled step against the Python path once
+    before it uses it, so a different BLAS (another numpy build) only costs speed, never a changed number.
+    """
+    import glob
+    import os
+
+    import mujoco
+
+    libraries = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
+    blas_dir = os.path.join(os.path.dirname(os.path.dirname(np.__file__)), "numpy.libs")
+    blas_libraries = sorted(glob.glob(os.path.join(blas_dir, "libopenblas*.so*")))
+    if not libraries or not blas_libraries:
+        return None
+    try:
+        mj, blas = ctypes.CDLL(libraries[0]), ctypes.CDLL(blas_libraries[0])
+        functions = [getattr(mj, name) for name in NATIVE_FUNCTIONS[:5]]
+        for suffix in ("64_", "", "_64"):
+            try:
+                functions += [getattr(blas, f"cblas_dgemv{suffix}"), getattr(blas, f"cblas_ddot{suffix}")]
+                break
+            except AttributeError:
+                continue
+        else:
+            return None
+    except (OSError, AttributeError):
+        return None
+    return np.array([_address(f) for f in functions], dtype=np.int64)
+
+
+NATIVE_FUNCTIONS = (
+    "mj_fullM", "mj_jacSite", "mj_jacDot", "mj_objectAcceleration", "mj_objectVelocity", "cblas_dgemv", "cblas_ddot",
+)  # fmt: skip
+_FULL_M, _JAC_SITE, _JAC_DOT, _OBJECT_ACCELERATION, _OBJECT_VELOCITY, _DGEMV, _DDOT = range(7)
+_CBLAS_ROW_MAJOR, _CBLAS_NO_TRANS = 101, 111
+_MJOBJ_XBODY = 2
+
+# ``dims`` layout (int64): sizes of the MjData buffers read, then the ids.
+DIM_NQ, DIM_NV, DIM_NM, DIM_NBODY, DIM_NSITE, DIM_NSENSORDATA = range(6)
+DIM_SITE, DIM_SITE_BODY, DIM_FT_SITE, DIM_FT_BODY, DIM_FORCE_ADR, DIM_TORQUE_ADR, DIM_FEEDBACK = range(6, 13)
+DIM_SIZE = 13
+FEEDBACK_NONE, FEEDBACK_FT = 0, 1
+# ``pointers`` layout (int64): mjModel*, mjData*, then the MjData buffers.
+(PTR_MODEL, PTR_DATA, PTR_QPOS, PTR_QVEL, PTR_QM, PTR_QFRC_BIAS, PTR_QFRC_PASSIVE, PTR_SITE_XPOS, PTR_SITE_XMAT,
+ PTR_SENSORDATA, PTR_CFRC_EXT, PTR_XMAT, PTR_XPOS) = range(13)  # fmt: skip
+PTR_SIZE = 13
+
+
+def params_size(n: int) -> int:
+    """Length of :func:`cartesian_physics_step`'s ``params``: the segment, the gains, the posture."""
+    return 28 + 9 + 9 + 9 + 1 + 3 * 36 + 3 * n
+
+
+def consts_size(n: int) -> int:
+    """Length of ``consts``: torque range, frictionloss, friction velocity (n each), the tool's com, inertia, mass."""
+    return 4 * n + 3 + 9 + 1
+
+
+@numba.njit(cache=True)
+def cartesian_physics_step(
+    functions, pointers, dims, qpos_ids, dof_ids, tool_ids, consts, params, tanh_qd, elapsed, record, contact,
+    work, out,
+):  # fmt: skip
+    """One physics step of :class:`~impedance_gym.envs.impedance_arm.ImpedanceArm` in Cartesian space with the
+    ``mujoco`` model portion and F/T (plain: no imperfections) or no feedback, as its Python path computes it.
+
+    Args:
+        functions: :func:`native_functions`. pointers: ``PTR_*`` addresses. dims: ``DIM_*`` sizes and ids.
+        qpos_ids, dof_ids: the arm's qpos and dof indices (n,). tool_ids: the bodies beyond the F/T sensor.
+        consts: :func:`consts_size` values. params: :func:`params_size` values (repacked when they change).
+        tanh_qd: ``tanh(qd / friction_velocity)`` (n,), from numpy (its tanh is not libm's, bit for bit).
+        elapsed: s into the segment. record: fold the last physics step's contact force into ``contact``.
+        contact: [peak, sum, count] of the segment's contact force, N (updated only when OK).
+        work: scratch, at least ``nv * nv + 12 * nv`` floats. out: tau, clipped tau (n each), wrench (6).
+
+    Returns:
+        ``(status, clipped)`` as :func:`cartesian_torque`; with a status other than OK nothing is written that
+        the caller keeps (it runs the Python path, which handles the case).
+    """
+    n = qpos_ids.shape[0]
+    nq, nv, nbody, nsite = dims[DIM_NQ], dims[DIM_NV], dims[DIM_NBODY], dims[DIM_NSITE]
+    m, d = pointers[PTR_MODEL], pointers[PTR_DATA]
+    qpos = numba.carray(_as_float_pointer(pointers[PTR_QPOS]), nq)
+    qvel_address = pointers[PTR_QVEL]
+    qvel = numba.carray(_as_float_pointer(qvel_address), nv)
+    qfrc_bias = numba.carray(_as_float_pointer(pointers[PTR_QFRC_BIAS]), nv)
+    qfrc_passive = numba.carray(_as_float_pointer(pointers[PTR_QFRC_PASSIVE]), nv)
+    site_xpos = numba.carray(_as_float_pointer(pointers[PTR_SITE_XPOS]), (nsite, 3))
+    site_xmat = numba.carray(_as_float_pointer(pointers[PTR_SITE_XMAT]), (nsite, 9))
+    q, qd = np.empty(n), np.empty(n)
+    for k in range(n):
+        q[k] = qpos[qpos_ids[k]]
+        qd[k] = qvel[dof_ids[k]]
+    # MujocoArmModel.compute: M, bias, friction, J, Jd qd, pose.
+    full = work[: nv * nv]
+    _ccall(functions[_FULL_M], (m, full.ctypes.data, pointers[PTR_QM]))
+    mass = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            mass[i, j] = full[dof_ids[i] * nv + dof_ids[j]]
+    bias, friction = np.empty(n), np.empty(n)
+    torque_low, torque_high = consts[:n], consts[n : 2 * n]
+    frictionloss = consts[2 * n : 3 * n]
+    for k in range(n):
+        bias[k] = qfrc_bias[dof_ids[k]]
+        friction[k] = frictionloss[k] * tanh_qd[k] - qfrc_passive[dof_ids[k]]
+    site = dims[DIM_SITE]
+    jac = work[nv * nv : nv * nv + 6 * nv]
+    jac_dot = work[nv * nv + 6 * nv : nv * nv + 12 * nv]
+    _ccall(functions[_JAC_SITE], (m, d, jac.ctypes.data, jac[3 * nv :].ctypes.data, np.int32(site)))
+    jacobian = np.empty((6, n))
+    for i in range(6):
+        for k in range(n):
+            jacobian[i, k] = jac[i * nv + dof_ids[k]]
+    position = np.empty(3)
+    for i in range(3):
+        position[i] = site_xpos[site, i]
+    _ccall(
+        functions[_JAC_DOT],
+        (m, d, jac_dot.ctypes.data, jac_dot[3 * nv :].ctypes.data, position.ctypes.data,
+         np.int32(dims[DIM_SITE_BODY])),
+    )  # fmt: skip
+    jacobian_dot_qd = np.empty(6)
+    _ccall(
+        functions[_DGEMV],
+        (np.int32(_CBLAS_ROW_MAJOR), np.int32(_CBLAS_NO_TRANS), np.int64(6), np.int64(nv), 1.0, jac_dot.ctypes.data,
+         np.int64(nv), qvel_address, np.int64(1), 0.0, jacobian_dot_qd.ctypes.data, np.int64(1)),
+    )  # fmt: skip
+    rotation = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            rotation[i, j] = site_xmat[site, 3 * i + j]
+    # The feedback: ForceTorqueSensorFeedback.measure (plain reading) or NoFeedback.
+    wrench = out[2 * n :]
+    if dims[DIM_FEEDBACK] == FEEDBACK_FT:
+        sensordata = numba.carray(_as_float_pointer(pointers[PTR_SENSORDATA]), dims[DIM_NSENSORDATA])
+        xmat = numba.carray(_as_float_pointer(pointers[PTR_XMAT]), (nbody, 9))
+        xpos = numba.carray(_as_float_pointer(pointers[PTR_XPOS]), (nbody, 3))
+        reading = np.empty(6)
+        for i in range(3):
+            reading[i] = sensordata[dims[DIM_FORCE_ADR] + i]
+            reading[3 + i] = sensordata[dims[DIM_TORQUE_ADR] + i]
+        ft_body, ft_site = dims[DIM_FT_BODY], dims[DIM_FT_SITE]
+        acc, vel = np.zeros(6), np.zeros(6)
+        _ccall(functions[_OBJECT_ACCELERATION], (m, d, np.int32(_MJOBJ_XBODY), np.int32(ft_body), acc.ctypes.data,
+                                                  np.int32(0)))  # fmt: skip
+        _ccall(functions[_OBJECT_VELOCITY], (m, d, np.int32(_MJOBJ_XBODY), np.int32(ft_body), vel.ctypes.data,
+                                              np.int32(0)))  # fmt: skip
+        tool = consts[4 * n :]
+        _compensate(
+            reading, site_xmat[ft_site], xmat[ft_body], acc, vel, tool[:3], tool[3:12].reshape(3, 3), tool[12],
+            xpos[ft_body], site_xpos[ft_site], position, wrench,
+        )  # fmt: skip
+    else:
+        for i in range(6):
+            wrench[i] = 0.0
+    # The law (cartesian_torque), its inputs unpacked from params.
+    p = params
+    status, clipped = cartesian_torque(
+        q, qd, mass, bias, friction, jacobian, jacobian_dot_qd, position, rotation,
+        p[0:28].reshape(4, 7), p[28:37].reshape(3, 3), p[37:46].reshape(3, 3), p[46:55].reshape(3, 3), p[55], elapsed,
+        p[56:92].reshape(6, 6), p[92:128].reshape(6, 6), p[128:164].reshape(6, 6), wrench,
+        p[164 : 164 + n], p[164 + n : 164 + 2 * n], p[164 + 2 * n : 164 + 3 * n], torque_low, torque_high,
+        out[:n], out[n : 2 * n],
+    )  # fmt: skip
+    if status != OK or not record:
+        return status, clipped
+    # ImpedanceArm.record_contact_force: the last physics step's external force on the tool (cfrc_ext).
+    cfrc_ext = numba.carray(_as_float_pointer(pointers[PTR_CFRC_EXT]), (nbody, 6))
+    total = np.empty(3)
+    for i in range(3):
+        total[i] = cfrc_ext[tool_ids[0], 3 + i]
+    for b in range(1, tool_ids.shape[0]):
+        for i in range(3):
+            total[i] += cfrc_ext[tool_ids[b], 3 + i]
+    force = math.sqrt(_ccall_double(functions[_DDOT], (np.int64(3), total.ctypes.data, np.int64(1),
+                                                        total.ctypes.data, np.int64(1))))  # fmt: skip
+    if force > contact[0] or force != force:  # NaN is kept: a diverged step must show
+        contact[0] = force
+    contact[1] += force
+    contact[2] += 1.0
+    return status, clipped

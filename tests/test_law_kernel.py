@@ -109,3 +109,56 @@ def test_compiled_tool_load_compensation_equals_its_numpy_form():
         force = force_on_tool - tool_force
         torque = torque_on_tool - tool_torque + np.cross(sensor_position - ee_position, force)
         np.testing.assert_allclose(out, np.concatenate((force, torque)), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        ("impedance_gym/PegInHole-v1", {}),  # F/T feedback, in contact after a few steps
+        ("impedance_gym/Door-v0", {"ext_force_source": "none", "gains": "variable_full"}),
+    ],
+)
+def test_compiled_physics_step_is_used_and_equals_the_python_path_bit_for_bit(env_id, kwargs):
+    """envs/law_kernel.cartesian_physics_step (what ImpedanceArm runs after a policy step's first physics step)
+    against ImpedanceArm's Python path at the same live states, through gym.make: identical torques, wrench
+    and contact-force record."""
+    import gymnasium as gym
+
+    import impedance_gym  # noqa: F401
+
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=1)
+    arm = env.unwrapped.arm
+    rng = np.random.default_rng(1)
+    fields = ("tau_cmd", "tau_applied", "wrench_feedback", "peak_contact_force", "_contact_force_sum", "clipped_steps")
+    compared = 0
+    for _ in range(6):
+        env.step(rng.uniform(-1, 1, env.action_space.shape))
+        compiled = arm._compiled
+        assert compiled is not None and compiled.verified  # in use on this env
+        state = [getattr(arm, name) for name in compiled._STATE]
+        assert compiled.step(arm) is not None
+        mine = [np.copy(getattr(arm, name)) for name in fields]
+        for name, value in zip(compiled._STATE, state, strict=True):
+            setattr(arm, name, value)
+        arm._compiled = None
+        arm.compute_torque()  # the Python path
+        arm._compiled = compiled
+        for name, value in zip(fields, mine, strict=True):
+            np.testing.assert_array_equal(value, getattr(arm, name), err_msg=name)
+        for name, value in zip(compiled._STATE, state, strict=True):
+            setattr(arm, name, value)
+        compared += 1
+    assert compared == 6
+    env.close()
+
+
+def test_compiled_physics_step_is_not_used_where_it_does_not_apply():
+    import gymnasium as gym
+
+    import impedance_gym  # noqa: F401
+
+    for kwargs in ({"model": "pinocchio"}, {"space": "joint"}, {"ext_force_source": "ideal"}, {"mass_scale": 1.2}):
+        env = gym.make("impedance_gym/Reach-v0", **kwargs)
+        assert env.unwrapped.arm._compiled is None, kwargs
+        env.close()
