@@ -185,8 +185,12 @@ def policy_step(env: Any, action: np.ndarray, lite_arm: ImpedanceArm | None = No
     observables' update; then ``_post_action`` (reward bookkeeping, e.g. Wipe's markers) and its
     observation dict. With ``lite_arm`` (the bound arm, only if :func:`lite_substeps_supported`):
 
-    * the first physics step still goes through ``_pre_action``, so the gripper's ``set_goal`` and
-      robosuite's per-policy-step proprioception buffers run as before, at the same state;
+    * the first physics step runs what ``_pre_action`` runs there (the composite controller's ``set_goal``
+      and ``run_controller``, each part's output clipped to its ctrlrange and written to ``ctrl``) except
+      robosuite's per-policy-step proprioception buffers (``recent_qpos``, ``recent_ee_forcetorques``,
+      ``recent_ee_acc``, ...): only robosuite's own observables and dense rewards read them, and nothing
+      here uses either (the observables are disabled, the tasks compute their own rewards); they cost
+      about a tenth of a policy step (``np.convolve`` per axis for ``recent_ee_acc``);
     * the others run the law directly and write only the arm's ``ctrl`` (the gripper's command is
       the one already written);
     * the observables' update (all disabled) and the observation dict (unused: the environments read
@@ -205,10 +209,18 @@ def policy_step(env: Any, action: np.ndarray, lite_arm: ImpedanceArm | None = No
     env.timestep += 1
     model, data = env.sim.model._model, env.sim.data._data
     substeps = int(env.control_timestep / env.model_timestep)  # robosuite's count
+    if len(action) != env.action_dim:  # robosuite's _pre_action asserts it
+        raise ValueError(f"environment got invalid action dimension -- expected {env.action_dim}, got {len(action)}")
+    robot = env.robots[0]
+    composite, ctrl, ctrlrange = robot.composite_controller, data.ctrl, model.actuator_ctrlrange
     mujoco.mj_step1(model, data)
-    env._pre_action(action, True)
+    # robosuite's FixedBaseRobot.control(action, policy_step=True), less the proprioception buffers.
+    composite.set_goal(action)
+    for part_name, applied in composite.run_controller(robot._enabled_parts).items():
+        index = robot._ref_actuators_indexes_dict[part_name]
+        ctrl[index] = np.clip(applied, ctrlrange[index, 0], ctrlrange[index, 1])
     mujoco.mj_step2(model, data)
-    ctrl, actuators, torque = data.ctrl, lite_arm.actuator_ids, lite_arm.compute_torque
+    actuators, torque = _as_index(lite_arm.actuator_ids), lite_arm.compute_torque
     step1, step2 = mujoco.mj_step1, mujoco.mj_step2
     for _ in range(substeps - 1):
         step1(model, data)
@@ -216,6 +228,13 @@ def policy_step(env: Any, action: np.ndarray, lite_arm: ImpedanceArm | None = No
         step2(model, data)
     env.cur_time += env.control_timestep
     env._post_action(action)
+
+
+def _as_index(ids: np.ndarray) -> slice | np.ndarray:
+    """``ids`` as a slice when consecutive (a slice assignment is cheaper than an index array's), else ``ids``."""
+    if len(ids) and (np.diff(ids) == 1).all():
+        return slice(int(ids[0]), int(ids[-1]) + 1)
+    return ids
 
 
 def disable_fluid(env: Any) -> None:
