@@ -54,6 +54,7 @@ from .robosuite_adapter import (
     make_robosuite_env,
     policy_step,
 )
+from .scenes import wipe_markers
 from .task_terms import in_range
 
 CARTESIAN_FIXED = {"K": [500.0] * 3 + [50.0] * 3, "damping_ratio": 1.0, "M": [2.0] * 3 + [0.1] * 3}
@@ -268,6 +269,10 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         )  # fmt: skip
         for name in list(self.sim_env._observables):  # we read the sim directly; robosuite's 500 Hz sampling is waste
             self.sim_env.modify_observable(name, "enabled", False)
+        from robosuite.environments.manipulation.wipe import Wipe  # after robosuite_adapter chose MUJOCO_GL
+
+        if isinstance(self.sim_env, Wipe):  # its per-step marker bookkeeping, compiled (scenes/wipe_markers.py)
+            wipe_markers.install(self.sim_env)
         self.sim_env.reset()
         self.model = self.sim_env.sim.model._model
         self.data = self.sim_env.sim.data._data
