@@ -7,9 +7,9 @@ which runs once per physics step. It is measured on a live robosuite Panda
 beside one raw ``mujoco.mj_step`` of the same compiled model.
 
 ``--envs``: environment steps per second of each env (Cartesian ``variable_kd`` law, mujoco and
-pinocchio models) beside robosuite's stock OSC env of the same task and a raw ``mj_step`` loop of
-that task's scene; the ratios to the stock env, and the share of the CPU time the physics alone
-takes (the rest is the law, robosuite's per-policy-step bookkeeping and the env's own step).
+pinocchio models) beside a raw ``mj_step`` loop of its own scene and, for the tasks robosuite has,
+robosuite's stock OSC env; the ratios to the stock env, and each env's share of the raw loop's rate
+(the rest of its CPU time is the law, robosuite's per-policy-step bookkeeping and the env's own step).
 """
 
 from __future__ import annotations
@@ -155,8 +155,8 @@ def _stepper(env, rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -
     return step
 
 
-def _raw_name(task: str) -> str:
-    return f"raw mj_step loop ({task} scene, per policy step)"
+def _raw_name(scene: str) -> str:
+    return f"raw mj_step loop ({scene} scene, per policy step)"
 
 
 def _raw_policy_step(env) -> Callable[[], None]:
@@ -173,13 +173,45 @@ def _raw_policy_step(env) -> Callable[[], None]:
     return raw_policy_step
 
 
-def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = None) -> list[tuple[str, float, float]]:
-    """Environment steps per wall-clock second and per CPU second of this process, each the median over
-    ``rounds`` interleaved batches of ``steps`` random steps (CPU time is steadier on a loaded machine).
+def _raw_scene(env) -> tuple[Callable[[], None], Callable[[], None]]:
+    """(step, reset) of a raw ``mj_step`` loop of one of our envs' scene, on a copy of its MjData taken after
+    ``env.reset(seed=0)``, the arm's actuators held at that state's gravity and Coriolis torque (``qfrc_bias``): the
+    physics alone of the same scene, what no controller or wrapper can beat."""
+    import mujoco
 
-    Rows: each registered id with the Cartesian ``variable_kd`` law and the mujoco and pinocchio models,
-    robosuite's stock OSC env and a raw ``mj_step`` loop of its scene for the tasks robosuite has, and a
-    raw ``mj_step`` loop of the last robosuite model (in policy-step units).
+    base = env.unwrapped
+    model, arm = base.model, base.arm
+    physics = mujoco.MjData(model)
+
+    def reset() -> None:
+        env.reset(seed=0)
+        mujoco.mj_copyData(physics, model, base.data)
+        physics.ctrl[arm.actuator_ids] = base.data.qfrc_bias[arm.dof_ids]
+        mujoco.mj_forward(model, physics)
+
+    substeps = round(base.sim_env.control_timestep / base.sim_env.model_timestep)
+
+    def step() -> None:
+        for _ in range(substeps):
+            mujoco.mj_step(model, physics)
+
+    return step, reset
+
+
+def _scene_name(env_id: str) -> str:
+    return env_id.split("/", 1)[-1]
+
+
+def env_throughput(
+    steps: int = 100, rounds: int = 5, ids: list[str] | None = None
+) -> list[tuple[str, float, float, float, float]]:
+    """Environment steps per wall-clock second and per CPU second of this process, each the median over
+    ``rounds`` interleaved batches of ``steps`` random steps (CPU time is steadier on a loaded machine), and the
+    smallest and largest CPU rate of the rounds (their spread).
+
+    Rows: each registered id with the Cartesian ``variable_kd`` law and the mujoco and pinocchio models, a raw
+    ``mj_step`` loop of each arm id's own scene (:func:`_raw_scene`), and robosuite's stock OSC env and a raw
+    ``mj_step`` loop of its scene for the tasks robosuite has.
     """
     import gymnasium as gym
 
@@ -205,6 +237,8 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
             name = env_id if _is_unit_mass(env_id) else f"{env_id} ({model})"
             steppers[name] = _stepper(env, rng, env.action_space.low, env.action_space.high)
             resets[name] = lambda env=env: env.reset(seed=0)
+            if model == "mujoco" and not _is_unit_mass(env_id):
+                steppers[_raw_name(_scene_name(env_id))], resets[_raw_name(_scene_name(env_id))] = _raw_scene(env)
         if env_id in STOCK_TASKS:
             stock = _stock_env(STOCK_TASKS[env_id])
             stock.reset()
@@ -213,15 +247,8 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
             name = f"robosuite {STOCK_TASKS[env_id]} (OSC_POSE, variable)"
             steppers[name] = _stepper(stock, rng, low, high)
             resets[name] = stock.reset
-            # The physics alone of this task's scene: what no controller or wrapper can beat.
-            steppers[_raw_name(STOCK_TASKS[env_id])] = _raw_policy_step(stock)
-            resets[_raw_name(STOCK_TASKS[env_id])] = stock.reset
-    # Raw physics of the last robosuite model, converted to policy steps (25 physics steps each at 20 Hz).
-    robosuite_envs = [e if hasattr(e, "sim") else getattr(e.unwrapped, "sim_env", None) for e in keep]
-    raw_env = next((e for e in reversed(robosuite_envs) if e is not None), None)
-    if raw_env is not None:
-        steppers["raw mj_step loop (same model, per policy step)"] = _raw_policy_step(raw_env)
-        resets["raw mj_step loop (same model, per policy step)"] = raw_env.reset
+            steppers[_raw_name(f"robosuite {STOCK_TASKS[env_id]}")] = _raw_policy_step(stock)
+            resets[_raw_name(f"robosuite {STOCK_TASKS[env_id]}")] = stock.reset
     rates: dict[str, list[float]] = {name: [] for name in steppers}
     cpu_rates: dict[str, list[float]] = {name: [] for name in steppers}
     for _ in range(rounds):  # interleaved, so load from other processes hits every row alike
@@ -234,36 +261,52 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
             cpu_rates[name].append(steps / max(time.process_time() - start_cpu, 1e-9))
     for env in keep:
         env.close()
-    return [(name, float(np.median(rates[name])), float(np.median(cpu_rates[name]))) for name in steppers]
+    return [
+        (name, float(np.median(rates[name])), float(np.median(cpu_rates[name])), min(cpu_rates[name]),
+         max(cpu_rates[name]))
+        for name in steppers
+    ]  # fmt: skip
 
 
-def format_env_table(rows: list[tuple[str, float, float]]) -> str:
-    """Table of steps/s (wall, CPU) with each of our envs' ratio to robosuite's stock env of the same task,
-    and the share of the CPU time that the physics alone takes (the raw ``mj_step`` loop of the scene)."""
-    by_name = {name: (rate, cpu) for name, rate, cpu in rows}
+def format_env_table(rows: list[tuple[str, float, float, float, float]]) -> str:
+    """Table of steps/s (wall, CPU, the CPU rate's spread over the rounds) with each of our envs' ratio to robosuite's
+    stock env of the same task, and its share of the raw ``mj_step`` loop of its own scene (CPU): the env's rate as
+    a fraction of the physics alone (100 % would be an env that costs nothing beyond the physics)."""
+    by_name = {row[0]: row[1:] for row in rows}
     lines = [
-        "| environment | steps/s | steps per CPU-s | vs stock (wall) | vs stock (CPU) | physics share (CPU) |",
+        "| environment | steps/s | steps per CPU-s (min-max) | vs stock (wall) | vs stock (CPU) | share of raw (CPU) |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    for name, rate, cpu in rows:
+    for name, rate, cpu, low, high in rows:
         ratios, share = ("", ""), ""
         for env_id, task in STOCK_TASKS.items():
             stock = by_name.get(f"robosuite {task} (OSC_POSE, variable)")
-            raw = by_name.get(_raw_name(task))
             if name.startswith(env_id) and stock:
                 ratios = (f"{rate / stock[0]:.2f}x", f"{cpu / stock[1]:.2f}x")
-            if raw and (name.startswith(env_id) or name == f"robosuite {task} (OSC_POSE, variable)"):
+            raw = by_name.get(_raw_name(f"robosuite {task}"))
+            if raw and name == f"robosuite {task} (OSC_POSE, variable)":
                 share = f"{cpu / raw[1]:.0%}"
-        lines.append(f"| {name} | {rate:.1f} | {cpu:.1f} | {ratios[0]} | {ratios[1]} | {share} |")
+        if not name.startswith("raw ") and " (" in name and name.startswith("impedance_gym/"):
+            raw = by_name.get(_raw_name(_scene_name(name.split(" (", 1)[0])))
+            if raw:
+                share = f"{cpu / raw[1]:.0%}"
+        lines.append(
+            f"| {name} | {rate:.1f} | {cpu:.1f} ({low:.0f}-{high:.0f}) | {ratios[0]} | {ratios[1]} | {share} |"
+        )
     return "\n".join(lines)
 
 
 def run_env_bench(steps: int = 100, rounds: int = 5, ids: list[str] | None = None) -> str:
     """Measure, print and return the environment-throughput table."""
+    import os
+
+    start_load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     table = format_env_table(env_throughput(steps, rounds, ids))
+    end_load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"Environment steps/s (20 Hz policy, 500 Hz law and physics), median of {rounds} interleaved rounds "
-        f"of {steps} random steps; Cartesian variable_kd law, F/T feedback."
+        f"of {steps} random steps; Cartesian variable_kd law, F/T feedback. Load average {start_load:.2f} at the "
+        f"start, {end_load:.2f} at the end."
     )
     print(table)
     return table

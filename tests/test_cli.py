@@ -129,13 +129,17 @@ def test_help_does_not_import_robosuite():
 def test_bench_envs_prints_our_rows_and_raw_physics():
     result = run_cli("bench", "--envs", "--ids", "impedance_gym/Reach-v0", "--steps", "3", "--rounds", "1", timeout=120)
     assert result.returncode == 0, result.stderr
-    rows = dict(re.findall(r"^\| (.+?) \| ([\d.]+) \| [\d.]+ \| .*\|$", result.stdout, flags=re.MULTILINE))
+    pattern = r"^\| (.+?) \| ([\d.]+) \| [\d.]+ \(\d+-\d+\) \| .* \| (\d*%?) \|$"
+    rows = {name: (rate, share) for name, rate, share in re.findall(pattern, result.stdout, flags=re.MULTILINE)}
     assert set(rows) == {
         "impedance_gym/Reach-v0 (mujoco)",
         "impedance_gym/Reach-v0 (pinocchio)",
-        "raw mj_step loop (same model, per policy step)",
+        "raw mj_step loop (Reach-v0 scene, per policy step)",
     }
-    assert all(float(rate) > 0 for rate in rows.values())
+    assert all(float(rate) > 0 for rate, _ in rows.values())
+    # every arm env gets its share of the raw loop of its own scene
+    assert rows["impedance_gym/Reach-v0 (mujoco)"][1].endswith("%")
+    assert rows["impedance_gym/Reach-v0 (pinocchio)"][1].endswith("%")
 
 
 @pytest.mark.slow
