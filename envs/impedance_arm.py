@@ -510,7 +510,7 @@ class ImpedanceArm:
 
 class _CompiledStep:
     """The Python path of :meth:`ImpedanceArm.compute_torque` after a policy step's first physics step, as one
-    compiled call (:func:`~impedance_gym.envs.law_kernel.cartesian_physics_step`): Cartesian space, the exact
+    compiled call (:func:`~impedance_gym.envs.law_kernel.physics_step`): Cartesian space, the exact
     ``mujoco`` model, F/T feedback without imperfections or none, no applied wrench, no energy tank.
 
     Its first step is checked against the Python path at the same state, bit for bit; on any difference (another
@@ -521,7 +521,6 @@ class _CompiledStep:
     def __init__(self, arm: ImpedanceArm, functions: np.ndarray) -> None:
         m, d = arm.model, arm.data
         feedback = arm.feedback
-        self.functions = functions
         site = arm.site_id
         dims = np.zeros(law_kernel.DIM_SIZE, dtype=np.int64)
         dims[: law_kernel.DIM_SITE] = (m.nq, m.nv, m.nM, m.nbody, m.nsite, m.nsensordata)
@@ -543,20 +542,20 @@ class _CompiledStep:
             )
         else:
             dims[law_kernel.DIM_FEEDBACK] = law_kernel.FEEDBACK_NONE
-        self.dims, self.consts = dims, consts
+        consts[3 * n : 4 * n] = arm.dynamics._friction_velocity
         buffers = (d.qpos, d.qvel, d.qM, d.qfrc_bias, d.qfrc_passive, d.site_xpos, d.site_xmat, d.sensordata,
                    d.cfrc_ext, d.xmat, d.xpos)  # fmt: skip
         self._buffers = buffers  # the views stay alive with their addresses
-        self.pointers = np.array([m._address, d._address] + [b.ctypes.data for b in buffers], dtype=np.int64)
-        self.qpos_ids = np.asarray(arm.qpos_ids, dtype=np.int64)
-        self.dof_ids = np.asarray(arm.dof_ids, dtype=np.int64)
-        self.tool_ids = np.asarray(arm.tool_body_ids, dtype=np.int64)
+        pointers = [m._address, d._address] + [b.ctypes.data for b in buffers]
+        tools = np.asarray(arm.tool_body_ids, dtype=np.int64)
+        self.layout = np.concatenate(
+            (functions, pointers, dims, [n, len(tools)], arm.qpos_ids, arm.dof_ids, tools)
+        ).astype(np.int64)
+        self.values = np.concatenate((consts, np.zeros(law_kernel.params_size(n))))
+        self.params = self.values[len(consts) :]
         self.work = np.empty(m.nv * m.nv + 12 * m.nv)
-        self.params = np.empty(law_kernel.params_size(n))
         self.contact = np.zeros(3)
         self._packed: tuple = (None, None, None)
-        self._qd_scaled = np.empty(n)
-        self._friction_velocity = arm.dynamics._friction_velocity
         self.verified = False
 
     @classmethod
@@ -595,16 +594,11 @@ class _CompiledStep:
         if not self.verified:
             return self._verify(arm)
         n = arm.n
-        qd_scaled = np.divide(arm._qvel[arm._dof_index], self._friction_velocity, out=self._qd_scaled)
-        tanh_qd = np.tanh(qd_scaled, out=qd_scaled)
         contact = self.contact
         contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
         out = np.empty(2 * n + 6)
         elapsed = arm.substep * arm.dt
-        status, clipped = law_kernel.cartesian_physics_step(
-            self.functions, self.pointers, self.dims, self.qpos_ids, self.dof_ids, self.tool_ids, self.consts,
-            self.params, tanh_qd, elapsed, True, contact, self.work, out,
-        )  # fmt: skip
+        status, clipped = law_kernel.physics_step(self.layout, self.values, elapsed, contact, self.work, out)
         if status != OK:
             return None
         arm.peak_contact_force, arm._contact_force_sum = float(contact[0]), float(contact[1])

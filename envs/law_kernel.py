@@ -321,13 +321,42 @@ def native_functions() -> np.ndarray | None:
             return None
     except (OSError, AttributeError):
         return None
-    return np.array([_address(f) for f in functions], dtype=np.int64)
+    tanh = _numpy_tanh_loop()
+    if tanh is None:
+        return None
+    return np.array([_address(f) for f in functions] + list(tanh), dtype=np.int64)
+
+
+class _UFuncHead(ctypes.Structure):
+    """The head of numpy's ``PyUFuncObject`` (numpy/ufuncobject.h, unchanged from numpy 1.x to 2.x)."""
+
+    _fields_ = (
+        ("ob_refcnt", ctypes.c_ssize_t), ("ob_type", ctypes.c_void_p), ("nin", ctypes.c_int), ("nout", ctypes.c_int),
+        ("nargs", ctypes.c_int), ("identity", ctypes.c_int), ("functions", ctypes.POINTER(ctypes.c_void_p)),
+        ("data", ctypes.POINTER(ctypes.c_void_p)), ("ntypes", ctypes.c_int), ("reserved1", ctypes.c_int),
+        ("name", ctypes.c_char_p), ("types", ctypes.POINTER(ctypes.c_char)),
+    )  # fmt: skip
+
+
+def _numpy_tanh_loop() -> tuple[int, int] | None:
+    """(address, data) of the float64 inner loop ``np.tanh`` runs (numpy's SIMD tanh, which differs from libm's
+    in the last bit), or None if the ufunc's table does not look as expected."""
+    head = _UFuncHead.from_address(id(np.tanh))
+    if (head.nin, head.nout, head.name) != (1, 1, b"tanh") or not 0 < head.ntypes < 64:
+        return None
+    double = np.dtype(np.float64).num
+    for i in range(head.ntypes):
+        if ord(head.types[2 * i]) == double and ord(head.types[2 * i + 1]) == double:
+            return int(head.functions[i] or 0), int(head.data[i] or 0)
+    return None
 
 
 NATIVE_FUNCTIONS = (
     "mj_fullM", "mj_jacSite", "mj_jacDot", "mj_objectAcceleration", "mj_objectVelocity", "cblas_dgemv", "cblas_ddot",
+    "np.tanh float64 loop", "its data",
 )  # fmt: skip
-_FULL_M, _JAC_SITE, _JAC_DOT, _OBJECT_ACCELERATION, _OBJECT_VELOCITY, _DGEMV, _DDOT = range(7)
+_FULL_M, _JAC_SITE, _JAC_DOT, _OBJECT_ACCELERATION, _OBJECT_VELOCITY, _DGEMV, _DDOT, _TANH, _TANH_DATA = range(9)
+FUNCTIONS_SIZE = len(NATIVE_FUNCTIONS)
 _CBLAS_ROW_MAJOR, _CBLAS_NO_TRANS = 101, 111
 _MJOBJ_XBODY = 2
 
@@ -476,3 +505,44 @@ def cartesian_physics_step(
     contact[1] += force
     contact[2] += 1.0
     return status, clipped
+
+
+# ``layout`` of :func:`physics_step` (int64): the functions, the pointers, the dims, n, the number of tool
+# bodies, then qpos_ids (n), dof_ids (n), tool_ids.
+LAYOUT_N = FUNCTIONS_SIZE + PTR_SIZE + DIM_SIZE
+
+
+def layout_size(n: int, tool_bodies: int) -> int:
+    return LAYOUT_N + 2 + 2 * n + tool_bodies
+
+
+@numba.njit(cache=True)
+def physics_step(layout, values, elapsed, contact, work, out):
+    """:func:`cartesian_physics_step` with its inputs packed in two arrays (fewer arguments to unbox: this runs
+    at every physics step), and ``tanh(qd / friction_velocity)`` through numpy's own tanh loop.
+
+    ``layout``: see :data:`LAYOUT_N`. ``values``: ``consts`` (:func:`consts_size`) then ``params``
+    (:func:`params_size`). Returns ``(status, clipped)``; ``contact`` and ``out`` as there.
+    """
+    functions = layout[:FUNCTIONS_SIZE]
+    pointers = layout[FUNCTIONS_SIZE : FUNCTIONS_SIZE + PTR_SIZE]
+    dims = layout[FUNCTIONS_SIZE + PTR_SIZE : LAYOUT_N]
+    n, tools = layout[LAYOUT_N], layout[LAYOUT_N + 1]
+    start = LAYOUT_N + 2
+    qpos_ids, dof_ids = layout[start : start + n], layout[start + n : start + 2 * n]
+    tool_ids = layout[start + 2 * n : start + 2 * n + tools]
+    consts_end = 4 * n + 13
+    consts, params = values[:consts_end], values[consts_end:]
+    qvel = numba.carray(_as_float_pointer(pointers[PTR_QVEL]), dims[DIM_NV])
+    scaled, tanh_qd = np.empty(n), np.empty(n)
+    friction_velocity = consts[3 * n : 4 * n]
+    for k in range(n):
+        scaled[k] = qvel[dof_ids[k]] / friction_velocity[k]
+    arguments, sizes = np.empty(2, np.int64), np.empty(3, np.int64)
+    arguments[0], arguments[1] = scaled.ctypes.data, tanh_qd.ctypes.data
+    sizes[0], sizes[1], sizes[2] = n, 8, 8  # the loop's length, then the input's and the output's strides
+    _ccall(functions[_TANH], (arguments.ctypes.data, sizes.ctypes.data, sizes[1:].ctypes.data, functions[_TANH_DATA]))
+    return cartesian_physics_step(
+        functions, pointers, dims, qpos_ids, dof_ids, tool_ids, consts, params, tanh_qd, elapsed, True, contact,
+        work, out,
+    )  # fmt: skip
