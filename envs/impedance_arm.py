@@ -214,6 +214,7 @@ class ImpedanceArm:
     # -- episode --------------------------------------------------------------------------------
     def reset(self) -> None:
         """Hold the current pose: the virtual trajectory starts where the arm is, at rest."""
+        self._terms_cache = self._lambda_cache = self._start_cache = None  # a reset may also change the model
         mujoco.mj_forward(self.model, self.data)
         q = self.data.qpos[self.qpos_ids].copy()
         self.posture = NullSpacePosture(
@@ -325,15 +326,47 @@ class ImpedanceArm:
         """The arm's own inertia at the data's state: Lambda (6, 6) in Cartesian space, M(q) (n, n) in joint
         space (kg, kg·m²), from the model portion (what the inertia floor and relative M* use)."""
         q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
-        terms, kinematics = self.dynamics.compute(q, qd)
+        terms, kinematics = self._model_terms(q, qd)
         if self.config.space == "cartesian":
-            return operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
-        return terms.mass_matrix
+            return self._lambda(terms, kinematics).copy()
+        return terms.mass_matrix.copy()
+
+    def _model_terms(self, q: np.ndarray, qd: np.ndarray):
+        """``self.dynamics.compute(q, qd)`` at the data's state, computed once per state between physics steps:
+        the env reads it after a step (the inertia scale) and at the next command (the floor) at the same state.
+        Keyed on the simulation time and the whole qpos and qvel (cleared at reset); the results are shared."""
+        d = self.data
+        cache = self._terms_cache
+        if (
+            cache is not None
+            and cache[0] == d.time
+            and np.array_equal(cache[1], d.qpos)
+            and (np.array_equal(cache[2], d.qvel))
+        ):
+            return cache[3]
+        result = self.dynamics.compute(q, qd)
+        self._terms_cache = (d.time, d.qpos.copy(), d.qvel.copy(), result)
+        self._lambda_cache = None
+        return result
+
+    def _lambda(self, terms, kinematics) -> np.ndarray:
+        """``operational_space_inertia(M, J)`` of :meth:`_model_terms`' result, once per result (shared)."""
+        cache = self._lambda_cache
+        if cache is not None and cache[0] is terms:
+            return cache[1]
+        value = operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
+        self._lambda_cache = (terms, value)
+        return value
 
     def next_segment_start(self) -> CartesianTarget | JointTarget:
         """Where the virtual trajectory would be at the next physics step: the next segment starts there,
-        with that velocity."""
-        return self.segment.sample(self.substep * self.dt)
+        with that velocity (sampled once per segment and substep: the env's goal and the command both ask)."""
+        cache = self._start_cache
+        if cache is not None and cache[0] is self.segment and cache[1] == self.substep:
+            return cache[2]
+        start = self.segment.sample(self.substep * self.dt)
+        self._start_cache = (self.segment, self.substep, start)
+        return start
 
     def _floor_ratio(self) -> float | None:
         return self.config.inertia_floor if self.config.ext_force_source != "none" else None
@@ -343,7 +376,7 @@ class ImpedanceArm:
         if floor is None:
             return gains
         if self.config.space == "cartesian":
-            own_inertia = operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
+            own_inertia = self._lambda(terms, kinematics)
             return apply_inertia_floor(gains, own_inertia, floor, (slice(0, 3), slice(3, 6)))
         return apply_inertia_floor(gains, terms.mass_matrix, floor)
 
@@ -353,14 +386,14 @@ class ImpedanceArm:
         if self._floor_ratio() is None:
             return gains
         q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
-        return self._floored(gains, *self.dynamics.compute(q, qd))
+        return self._floored(gains, *self._model_terms(q, qd))
 
     def _admitted_gains(self, gains: ImpedanceGains, start: CartesianTarget | JointTarget) -> ImpedanceGains:
         """``gains`` raised to the inertia floor, then limited by the energy tank (each when enabled)."""
         if self._floor_ratio() is None and self.tank is None:
             return gains
         q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
-        terms, kinematics = self.dynamics.compute(q, qd)
+        terms, kinematics = self._model_terms(q, qd)
         cartesian = self.config.space == "cartesian"
         gains = self._floored(gains, terms, kinematics)
         if self.tank is not None:

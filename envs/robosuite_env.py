@@ -542,8 +542,16 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         return self._inertia_scale.copy()
 
     def gains_in_force(self) -> dict[str, np.ndarray]:
-        """Per-axis K*, zeta and M* the arm uses now (M* may have been raised to the inertia floor)."""
-        return _per_axis_gains(self.arm.gains)
+        """Per-axis K*, zeta and M* the arm uses now (M* may have been raised to the inertia floor); read-only
+        arrays (the step's decode and observation both read them: computed once per gains)."""
+        gains = self.arm.gains
+        cached = getattr(self, "_gains_in_force", None)
+        if cached is None or cached[0] is not gains:  # ImpedanceGains are immutable: identity is the key
+            values = _per_axis_gains(gains)
+            for value in values.values():
+                value.setflags(write=False)
+            cached = self._gains_in_force = (gains, values)
+        return dict(cached[1])
 
     def fixed_gains_in_force(self) -> dict[str, np.ndarray]:
         """Per-axis K*, zeta and M* of ``fixed_gains`` raised to the inertia floor at this state: what an env of
