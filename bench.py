@@ -155,6 +155,24 @@ def _stepper(env, rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -
     return step
 
 
+REPLAY_SEED = 1
+"""The random actions of ``bench --envs``' rows of our envs, and of the trajectory their raw loop replays."""
+
+
+def _seeded_stepper(env, actions: list[np.random.Generator]) -> Callable[[], object]:
+    low, high = env.action_space.low, env.action_space.high
+
+    def step() -> object:
+        return env.step(actions[0].uniform(low, high))
+
+    return step
+
+
+def _seeded_reset(env, actions: list[np.random.Generator]) -> None:
+    env.reset(seed=0)
+    actions[0] = np.random.default_rng(REPLAY_SEED)
+
+
 def _raw_name(scene: str) -> str:
     return f"raw mj_step loop ({scene} scene, per policy step)"
 
@@ -173,27 +191,56 @@ def _raw_policy_step(env) -> Callable[[], None]:
     return raw_policy_step
 
 
-def _raw_scene(env) -> tuple[Callable[[], None], Callable[[], None]]:
-    """(step, reset) of a raw ``mj_step`` loop of one of our envs' scene, on a copy of its MjData taken after
-    ``env.reset(seed=0)``, the arm's actuators held at that state's gravity and Coriolis torque (``qfrc_bias``): the
-    physics alone of the same scene, what no controller or wrapper can beat."""
+def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Callable[[], None]]:
+    """(step, reset) of a raw ``mj_step`` loop that replays ``steps`` policy steps of one of our envs: the physics
+    alone of the same scene along the same trajectory (the same contacts), what no controller or wrapper can beat.
+
+    The env is run once here (``reset(seed=0)``, random actions from ``seed``) while every physics step's ``ctrl``
+    is recorded; the loop then sets that ``ctrl`` and calls ``mj_step`` on a copy of the env's MjData from the
+    same reset state. ``mj_step`` is ``mj_step1`` + ``mj_step2`` with the Euler integrator the scenes use, so the
+    replay follows the env's own states (no feedback is needed). The ``ctrl`` writes (one per physics step) are
+    counted in the loop's time, which makes the share of raw slightly optimistic (about 1 %).
+    """
     import mujoco
 
     base = env.unwrapped
-    model, arm = base.model, base.arm
+    model = base.model
+    substeps = round(base.sim_env.control_timestep / base.sim_env.model_timestep)
+    recorded: list[np.ndarray] = []
+    original = mujoco.mj_step2
+
+    def recording_step2(m, d) -> None:
+        recorded.append(d.ctrl.copy())
+        original(m, d)
+
+    rng = np.random.default_rng(seed)
+    env.reset(seed=0)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    start = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, base.data, start, spec)
+    mujoco.mj_step2 = recording_step2  # policy_step calls mujoco.mj_step2 through the module
+    try:
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(rng.uniform(env.action_space.low, env.action_space.high))
+            if terminated or truncated:
+                break
+    finally:
+        mujoco.mj_step2 = original
+    controls = np.array(recorded)
     physics = mujoco.MjData(model)
+    position = [0]
 
     def reset() -> None:
-        env.reset(seed=0)
-        mujoco.mj_copyData(physics, model, base.data)
-        physics.ctrl[arm.actuator_ids] = base.data.qfrc_bias[arm.dof_ids]
+        mujoco.mj_setState(model, physics, start, spec)
         mujoco.mj_forward(model, physics)
-
-    substeps = round(base.sim_env.control_timestep / base.sim_env.model_timestep)
+        position[0] = 0
 
     def step() -> None:
-        for _ in range(substeps):
+        ctrl, i = physics.ctrl, position[0]
+        for row in controls[i : i + substeps]:
+            ctrl[:] = row
             mujoco.mj_step(model, physics)
+        position[0] = i + substeps if i + substeps < len(controls) else 0
 
     return step, reset
 
@@ -210,8 +257,9 @@ def env_throughput(
     smallest and largest CPU rate of the rounds (their spread).
 
     Rows: each registered id with the Cartesian ``variable_kd`` law and the mujoco and pinocchio models, a raw
-    ``mj_step`` loop of each arm id's own scene (:func:`_raw_scene`), and robosuite's stock OSC env and a raw
-    ``mj_step`` loop of its scene for the tasks robosuite has.
+    ``mj_step`` loop replaying each arm id's own physics (:func:`_raw_scene`: the same scene, trajectory and
+    contacts as its mujoco row), and robosuite's stock OSC env and a raw ``mj_step`` loop of its scene for the
+    tasks robosuite has.
     """
     import gymnasium as gym
 
@@ -235,10 +283,13 @@ def env_throughput(
             env.reset(seed=0)
             keep.append(env)
             name = env_id if _is_unit_mass(env_id) else f"{env_id} ({model})"
-            steppers[name] = _stepper(env, rng, env.action_space.low, env.action_space.high)
-            resets[name] = lambda env=env: env.reset(seed=0)
+            # Each round replays the same actions from the same reset: the trajectory the raw loop replays.
+            actions = [np.random.default_rng(REPLAY_SEED)]
+            steppers[name] = _seeded_stepper(env, actions)
+            resets[name] = lambda env=env, actions=actions: _seeded_reset(env, actions)
             if model == "mujoco" and not _is_unit_mass(env_id):
-                steppers[_raw_name(_scene_name(env_id))], resets[_raw_name(_scene_name(env_id))] = _raw_scene(env)
+                raw = _raw_name(_scene_name(env_id))
+                steppers[raw], resets[raw] = _raw_scene(env, steps, REPLAY_SEED)
         if env_id in STOCK_TASKS:
             stock = _stock_env(STOCK_TASKS[env_id])
             stock.reset()
