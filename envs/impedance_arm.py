@@ -180,6 +180,7 @@ class ImpedanceArm:
         self._cartesian = config.space == "cartesian"
         self._qpos, self._qvel = data.qpos, data.qvel
         self._qpos_index, self._dof_index = _as_slice(self.qpos_ids), _as_slice(self.dof_ids)
+        self._actuator_index = _as_slice(self.actuator_ids)
         self._compiled = _CompiledStep.build(self)
         self.reset()
 
@@ -479,6 +480,32 @@ class ImpedanceArm:
         self.tau_cmd, self.tau_applied = tau, clipped_tau
         return clipped
 
+    def run_physics_steps(self, count: int) -> None:
+        """``count`` physics steps of the lite loop (:func:`~impedance_gym.envs.robosuite_adapter.policy_step`):
+        ``mj_step1``, :meth:`compute_torque` into the arm's actuators' ``ctrl``, ``mj_step2``, each.
+
+        After a policy step's first physics step, with the compiled step in use, the loop runs in
+        :meth:`_CompiledStep.run` (one compiled call per physics step, no Python around it); a physics step it
+        cannot take (a failed factorisation, a non-finite torque) and the rest run here.
+        """
+        m, d = self.model, self.data
+        step1, step2, ctrl, index = mujoco.mj_step1, mujoco.mj_step2, d.ctrl, self._actuator_index
+        compiled = self._compiled
+        if (
+            compiled is not None and compiled.verified and self.substep and self.external_wrench is None
+            and self.tank is None
+        ):  # fmt: skip
+            done, pending = compiled.run(self, count)
+            if pending:  # mj_step1 of the next physics step has run
+                ctrl[index] = self.compute_torque()
+                step2(m, d)
+                done += 1
+            count -= done
+        for _ in range(count):
+            step1(m, d)
+            ctrl[index] = self.compute_torque()
+            step2(m, d)
+
     def compute_torque(self) -> np.ndarray:
         """Joint torques for this physics step, clipped to the actuator range, shape (n,), N·m.
 
@@ -590,12 +617,28 @@ class _CompiledStep:
         self.contact = np.zeros(3)
         self._packed: tuple = (None, None, None)
         self.verified = False
+        # The pinocchio model portion runs in Python (pinocchio's own calls); the rest of the step is compiled.
+        self.external_model = type(arm.dynamics) is not MujocoArmModel
+
+    def _call(self, arm: ImpedanceArm, elapsed: float, out: np.ndarray) -> tuple[int, bool]:
+        """The compiled step at ``elapsed`` into ``out``: (status, clipped), as :func:`law_kernel.physics_step`."""
+        if not self.external_model:
+            return law_kernel.physics_step(self.layout, self.values, elapsed, self.contact, self.work, out)
+        q, qd = arm._qpos[arm._qpos_index], arm._qvel[arm._dof_index]
+        try:
+            terms, kinematics = arm.dynamics.compute(q, qd)
+        except (ValueError, np.linalg.LinAlgError):  # the Python path meets (and handles) the same
+            return law_kernel.FACTORISATION_FAILED, False
+        return law_kernel.law_step_with_terms(
+            self.layout, self.values, q, qd, terms.mass_matrix, terms.bias, terms.friction, kinematics.jacobian,
+            kinematics.jacobian_dot_qd, kinematics.position, kinematics.rotation, elapsed, self.contact, out,
+        )  # fmt: skip
 
     @classmethod
     def build(cls, arm: ImpedanceArm) -> _CompiledStep | None:
         """The compiled step for ``arm``, or None where it does not apply (the Python path then always runs)."""
         feedback = arm.feedback
-        if arm.config.space != "cartesian" or type(arm.dynamics) is not MujocoArmModel:
+        if arm.config.space != "cartesian" or type(arm.dynamics).__name__ not in ("MujocoArmModel", "PinocchioArm"):
             return None
         if not (
             isinstance(feedback, NoFeedback) or (isinstance(feedback, ForceTorqueSensorFeedback) and feedback._plain)
@@ -631,7 +674,7 @@ class _CompiledStep:
         contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
         out = np.empty(2 * n + 6)
         elapsed = arm.substep * arm.dt
-        status, clipped = law_kernel.physics_step(self.layout, self.values, elapsed, contact, self.work, out)
+        status, clipped = self._call(arm, elapsed, out)
         if status != OK:
             return None
         arm.peak_contact_force, arm._contact_force_sum = float(contact[0]), float(contact[1])
@@ -641,6 +684,48 @@ class _CompiledStep:
         arm.tau_cmd, arm.tau_applied, arm.wrench_feedback = out[:n], out[n : 2 * n], out[2 * n :]
         arm.clipped_steps += clipped
         return arm.tau_applied
+
+    def run(self, arm: ImpedanceArm, count: int) -> tuple[int, bool]:
+        """Up to ``count`` physics steps (``mj_step1``, the compiled step into the arm's ``ctrl``, ``mj_step2``),
+        the arm's state brought up to date at the end. Returns ``(done, pending)``: the physics steps taken,
+        and whether ``mj_step1`` of one more has run whose torque the Python path must compute (its compiled step
+        failed: nothing of it was kept)."""
+        packed = self._packed
+        if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
+            self._pack(arm)
+        m, d, n = arm.model, arm.data, arm.n
+        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+        layout, values, work, contact = self.layout, self.values, self.work, self.contact
+        if self.external_model:
+            call = self._call
+
+            def physics_step(layout, values, elapsed, contact, work, out):
+                return call(arm, elapsed, out)
+        else:
+            physics_step = law_kernel.physics_step
+        contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
+        out = np.empty(2 * n + 6)
+        ctrl, index, torque = d.ctrl, arm._actuator_index, out[n : 2 * n]
+        substep, dt, clipped_steps, done, pending = arm.substep, arm.dt, 0, 0, False
+        for _ in range(count):
+            step1(m, d)
+            status, clipped = physics_step(layout, values, substep * dt, contact, work, out)
+            if status != OK:
+                pending = True
+                break
+            ctrl[index] = torque
+            clipped_steps += clipped
+            substep += 1
+            step2(m, d)
+            done += 1
+        if done:
+            arm.peak_contact_force, arm._contact_force_sum = float(contact[0]), float(contact[1])
+            arm._contact_force_count = int(contact[2])
+            arm._target_at, arm._target = (arm.segment, (substep - 1) * dt), None
+            arm.substep = substep
+            arm.clipped_steps += clipped_steps
+            arm.tau_cmd, arm.tau_applied, arm.wrench_feedback = out[:n], out[n : 2 * n], out[2 * n :]
+        return done, pending
 
     _STATE = ("substep", "peak_contact_force", "_contact_force_sum", "_contact_force_count", "clipped_steps",
               "_target_at", "_target", "tau_cmd", "tau_applied", "wrench_feedback", "unstable")  # fmt: skip

@@ -403,7 +403,7 @@ def cartesian_physics_step(
         the caller keeps (it runs the Python path, which handles the case).
     """
     n = qpos_ids.shape[0]
-    nq, nv, nbody, nsite = dims[DIM_NQ], dims[DIM_NV], dims[DIM_NBODY], dims[DIM_NSITE]
+    nq, nv, nsite = dims[DIM_NQ], dims[DIM_NV], dims[DIM_NSITE]
     m, d = pointers[PTR_MODEL], pointers[PTR_DATA]
     qpos = numba.carray(_as_float_pointer(pointers[PTR_QPOS]), nq)
     qvel_address = pointers[PTR_QVEL]
@@ -424,7 +424,6 @@ def cartesian_physics_step(
         for j in range(n):
             mass[i, j] = full[dof_ids[i] * nv + dof_ids[j]]
     bias, friction = np.empty(n), np.empty(n)
-    torque_low, torque_high = consts[:n], consts[n : 2 * n]
     frictionloss = consts[2 * n : 3 * n]
     for k in range(n):
         bias[k] = qfrc_bias[dof_ids[k]]
@@ -455,6 +454,25 @@ def cartesian_physics_step(
     for i in range(3):
         for j in range(3):
             rotation[i, j] = site_xmat[site, 3 * i + j]
+    return _feedback_law_contact(
+        functions, pointers, dims, tool_ids, consts, params, q, qd, mass, bias, friction, jacobian, jacobian_dot_qd,
+        position, rotation, elapsed, record, contact, out,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _feedback_law_contact(
+    functions, pointers, dims, tool_ids, consts, params, q, qd, mass, bias, friction, jacobian, jacobian_dot_qd,
+    position, rotation, elapsed, record, contact, out,
+):  # fmt: skip
+    """The rest of :func:`cartesian_physics_step` once the model terms and kinematics are known: the feedback,
+    the law, the contact-force record."""
+    n = q.shape[0]
+    nbody, nsite = dims[DIM_NBODY], dims[DIM_NSITE]
+    m, d = pointers[PTR_MODEL], pointers[PTR_DATA]
+    site_xpos = numba.carray(_as_float_pointer(pointers[PTR_SITE_XPOS]), (nsite, 3))
+    site_xmat = numba.carray(_as_float_pointer(pointers[PTR_SITE_XMAT]), (nsite, 9))
+    torque_low, torque_high = consts[:n], consts[n : 2 * n]
     # The feedback: ForceTorqueSensorFeedback.measure (plain reading) or NoFeedback.
     wrench = out[2 * n :]
     if dims[DIM_FEEDBACK] == FEEDBACK_FT:
@@ -545,4 +563,23 @@ def physics_step(layout, values, elapsed, contact, work, out):
     return cartesian_physics_step(
         functions, pointers, dims, qpos_ids, dof_ids, tool_ids, consts, params, tanh_qd, elapsed, True, contact,
         work, out,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def law_step_with_terms(
+    layout, values, q, qd, mass, bias, friction, jacobian, jacobian_dot_qd, position, rotation, elapsed, contact, out
+):
+    """:func:`physics_step` for a model portion computed outside (pinocchio): the feedback, the law and the
+    contact-force record from the given terms and kinematics (shapes as :class:`~impedance_gym.control.ModelTerms`
+    and :class:`~impedance_gym.control.EndEffectorKinematics`)."""
+    functions = layout[:FUNCTIONS_SIZE]
+    pointers = layout[FUNCTIONS_SIZE : FUNCTIONS_SIZE + PTR_SIZE]
+    dims = layout[FUNCTIONS_SIZE + PTR_SIZE : LAYOUT_N]
+    n, tools = layout[LAYOUT_N], layout[LAYOUT_N + 1]
+    tool_ids = layout[LAYOUT_N + 2 + 2 * n : LAYOUT_N + 2 + 2 * n + tools]
+    consts_end = 4 * n + 13
+    return _feedback_law_contact(
+        functions, pointers, dims, tool_ids, values[:consts_end], values[consts_end:], q, qd, mass, bias, friction,
+        jacobian, jacobian_dot_qd, position, rotation, elapsed, True, contact, out,
     )  # fmt: skip

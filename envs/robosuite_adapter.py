@@ -220,21 +220,9 @@ def policy_step(env: Any, action: np.ndarray, lite_arm: ImpedanceArm | None = No
         index = robot._ref_actuators_indexes_dict[part_name]
         ctrl[index] = np.clip(applied, ctrlrange[index, 0], ctrlrange[index, 1])
     mujoco.mj_step2(model, data)
-    actuators, torque = _as_index(lite_arm.actuator_ids), lite_arm.compute_torque
-    step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-    for _ in range(substeps - 1):
-        step1(model, data)
-        ctrl[actuators] = torque()
-        step2(model, data)
+    lite_arm.run_physics_steps(substeps - 1)  # mj_step1, the law into the arm's ctrl, mj_step2, each
     env.cur_time += env.control_timestep
     env._post_action(action)
-
-
-def _as_index(ids: np.ndarray) -> slice | np.ndarray:
-    """``ids`` as a slice when consecutive (a slice assignment is cheaper than an index array's), else ``ids``."""
-    if len(ids) and (np.diff(ids) == 1).all():
-        return slice(int(ids[0]), int(ids[-1]) + 1)
-    return ids
 
 
 def disable_fluid(env: Any) -> None:

@@ -116,6 +116,7 @@ def test_compiled_tool_load_compensation_equals_its_numpy_form():
     [
         ("impedance_gym/PegInHole-v1", {}),  # F/T feedback, in contact after a few steps
         ("impedance_gym/Door-v0", {"ext_force_source": "none", "gains": "variable_full"}),
+        ("impedance_gym/Wipe-v0", {"model": "pinocchio"}),  # the model portion from pinocchio, the rest compiled
     ],
 )
 def test_compiled_physics_step_is_used_and_equals_the_python_path_bit_for_bit(env_id, kwargs):
@@ -157,8 +158,11 @@ def test_compiled_physics_step_is_not_used_where_it_does_not_apply():
     import gymnasium as gym
 
     import impedance_gym  # noqa: F401
+    from impedance_gym.envs.feedback import SensorRealism
 
-    for kwargs in ({"model": "pinocchio"}, {"space": "joint"}, {"ext_force_source": "ideal"}, {"mass_scale": 1.2}):
+    NOISY = SensorRealism(noise_std=0.1)
+
+    for kwargs in ({"space": "joint"}, {"ext_force_source": "ideal"}, {"mass_scale": 1.2}, {"sensor": NOISY}):
         env = gym.make("impedance_gym/Reach-v0", **kwargs)
         assert env.unwrapped.arm._compiled is None, kwargs
         env.close()
