@@ -363,6 +363,139 @@ def run_env_bench(steps: int = 100, rounds: int = 5, ids: list[str] | None = Non
     return table
 
 
+# -- where a policy step's CPU goes (``--profile``) -------------------------------------------------------
+
+PROFILE_CATEGORIES = (
+    "physics (mj_step1/2, mj_fwdPosition/Velocity, mj_forward)",
+    "the law (every physics step)",
+    "robosuite: controller and bookkeeping at the first physics step",
+    "robosuite: _post_action (its reward, Wipe's markers)",
+    "env: action decode",
+    "env: command (segment, inertia floor, spring bound)",
+    "env: observation",
+    "env: info",
+    "env: reward terms and task checks",
+    "env: inertia scale",
+)
+
+
+def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) -> tuple[float, dict[str, float]]:
+    """CPU time of one policy step of ``gym.make(env_id, **kwargs)`` (random actions from ``seed``, after 20
+    warm-up steps), µs, and its exclusive part per :data:`PROFILE_CATEGORIES` (the rest is ``"glue"``: the
+    wrappers, gymnasium and the lines between), µs per policy step.
+
+    Each category's calls are wrapped with a CPU timer (``time.process_time_ns``) that leaves out the calls it
+    makes to another category, so the parts add up to the total. The timers themselves cost about 1 µs per call
+    (some 60 per policy step), which lands in the categories timed; a step is about that much slower than in
+    ``bench --envs``. The wrappers are removed afterwards.
+    """
+    import gymnasium as gym
+    import mujoco
+
+    from .envs import impedance_arm, register_envs, robosuite_env
+    from .envs.action_space import ActionLayout
+
+    register_envs()
+    clock = time.process_time_ns
+    totals = dict.fromkeys(PROFILE_CATEGORIES, 0)
+    stack = [0]
+    restore: list[tuple[object, str, object | None]] = []
+
+    def timed(category: str, function):
+        def wrapper(*args, **kw):
+            stack.append(0)
+            start = clock()
+            try:
+                return function(*args, **kw)
+            finally:
+                elapsed = clock() - start
+                totals[category] += elapsed - stack.pop()
+                stack[-1] += elapsed
+
+        return wrapper
+
+    def wrap(owner, name: str, category: str) -> None:
+        if hasattr(owner, name):
+            restore.append((owner, name, vars(owner).get(name)))  # None: inherited, deleted again afterwards
+            setattr(owner, name, timed(category, getattr(owner, name)))
+
+    physics, law, robosuite_first, post = PROFILE_CATEGORIES[:4]
+    for name in ("mj_step", "mj_step1", "mj_step2", "mj_forward", "mj_fwdPosition", "mj_fwdVelocity"):
+        wrap(mujoco, name, physics)
+    arm_class = impedance_arm.ImpedanceArm
+    for name in ("compute_torque", "record_contact_force", "run_physics_steps"):
+        wrap(arm_class, name, law)
+    wrap(arm_class, "command", PROFILE_CATEGORIES[5])
+    from .envs.robosuite_adapter import ImpedanceCompositeController  # robosuite rebuilds its instances at reset
+
+    for name in ("set_goal", "run_controller"):
+        wrap(ImpedanceCompositeController, name, robosuite_first)
+    wrap(ActionLayout, "decode", PROFILE_CATEGORIES[4])
+    env_class = robosuite_env.RobosuiteImpedanceEnv
+    for name, category in (
+        ("_observation", PROFILE_CATEGORIES[6]),
+        ("_info", PROFILE_CATEGORIES[7]),
+        ("_reward_terms", PROFILE_CATEGORIES[8]),
+        ("_task_failure", PROFILE_CATEGORIES[8]),
+        ("_is_success", PROFILE_CATEGORIES[8]),
+        ("_own_inertia_diagonal", PROFILE_CATEGORIES[9]),
+    ):
+        wrap(env_class, name, category)  # fmt: skip
+    try:
+        env = gym.make(env_id, **kwargs)
+        base = env.unwrapped
+        sim_env = base.sim_env
+        for name, category in (("_pre_action", robosuite_first), ("_post_action", post)):
+            setattr(sim_env, name, timed(category, getattr(sim_env, name)))  # instance attributes: gone with the env
+        rng = np.random.default_rng(seed)
+        env.reset(seed=seed)
+        low, high = env.action_space.low, env.action_space.high
+
+        def run(count: int) -> None:
+            for _ in range(count):
+                _, _, terminated, truncated, _ = env.step(rng.uniform(low, high))
+                if terminated or truncated:
+                    env.reset()
+
+        run(20)
+        for key in totals:
+            totals[key] = 0
+        start = clock()
+        run(steps)
+        total = clock() - start
+        env.close()
+    finally:
+        for owner, name, original in reversed(restore):
+            if original is None:
+                delattr(owner, name)
+            else:
+                setattr(owner, name, original)
+    parts = {key: value / steps / 1e3 for key, value in totals.items()}
+    parts["glue (gymnasium wrappers, the env's step, policy_step)"] = (total - sum(totals.values())) / steps / 1e3
+    return total / steps / 1e3, parts
+
+
+def run_profile(ids: Sequence[str] | None = None, steps: int = 300) -> str:
+    """Measure, print and return the policy-step profile of each id (default: PegInHole-v1, Wipe-v0, Door-v0)."""
+    import os
+
+    ids = list(ids or ("impedance_gym/PegInHole-v1", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0"))
+    results = {env_id: policy_step_profile(env_id, steps) for env_id in ids}
+    names = list(next(iter(results.values()))[1])
+    lines = ["| part | " + " | ".join(f"{env_id.split('/')[-1]} (µs, share)" for env_id in ids) + " |",
+             "|---|" + "---:|" * len(ids)]  # fmt: skip
+    for name in names:
+        cells = [f"{parts[name]:.0f} ({parts[name] / total:.0%})" for total, parts in results.values()]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines.append("| **policy step** | " + " | ".join(f"**{total:.0f}**" for total, _ in results.values()) + " |")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"CPU per policy step by part (default kwargs, random actions, {steps} steps after 20, exclusive CPU "
+          f"time per category; timers add about 1 µs per timed call). Load average {load:.2f}.")  # fmt: skip
+    table = "\n".join(lines)
+    print(table)
+    return table
+
+
 # -- soak (``--fuzz N``) ------------------------------------------------------------------------
 
 FUZZ_ACTION_KINDS = ("uniform", "bang_bang", "extreme", "zero", "float32_beyond")

@@ -147,6 +147,7 @@ def _bench(args: argparse.Namespace) -> int:
         run_controller_bench,
         run_env_bench,
         run_fuzz,
+        run_profile,
         run_train_bench,
         run_vector_bench,
     )
@@ -158,6 +159,9 @@ def _bench(args: argparse.Namespace) -> int:
         print(format_fuzz_table(counts))
         bad = sum(c.crashes + c.non_finite_obs for c in counts.values())
         return 1 if bad else 0
+    if args.profile:
+        run_profile(ids=args.ids, steps=args.steps if args.steps != 100 else 300)
+        return 0
     everything = not (args.controller or args.envs or args.train or args.vector)
     if args.controller or everything:
         run_controller_bench(repeats=args.repeats, batches=args.batches)
@@ -489,6 +493,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--vector",
         action="store_true",
         help="UnitMass-v0 steps per CPU-second: one env beside its batched VectorEnv (--num-envs bodies)",
+    )
+    bench.add_argument(
+        "--profile",
+        action="store_true",
+        help="instead: where a policy step's CPU goes (physics, the law, robosuite, the env's parts), per id "
+        "(default: PegInHole-v1, Wipe-v0, Door-v0; --steps, default 300)",
     )
     bench.add_argument("--num-envs", type=int, default=256, help="--vector: bodies in the batch (default: %(default)s)")
     bench.add_argument(

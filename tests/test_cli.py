@@ -143,6 +143,17 @@ def test_bench_envs_prints_our_rows_and_raw_physics():
 
 
 @pytest.mark.slow
+def test_bench_profile_parts_add_up_to_the_policy_step():
+    result = run_cli("bench", "--profile", "--ids", "impedance_gym/Door-v0", "--steps", "20", timeout=120)
+    assert result.returncode == 0, result.stderr
+    parts = [float(x) for x in re.findall(r"^\| (?!\*\*).+? \| ([\d.]+) \(\d+%\) \|$", result.stdout, flags=re.M)]
+    total = float(re.search(r"^\| \*\*policy step\*\* \| \*\*([\d.]+)\*\* \|$", result.stdout, flags=re.M)[1])
+    assert len(parts) == 11 and total > 0
+    assert sum(parts) == pytest.approx(total, abs=6)  # each rounded to 1 µs
+    assert all(part >= 0 for part in parts)
+
+
+@pytest.mark.slow
 def test_bench_train_prints_env_rate_training_rate_ratio_and_learner_share():
     # UnitMass (cheap) through the same code as the contact tasks: its default config, a probe env, two gains modes.
     result = run_cli(
