@@ -682,15 +682,33 @@ def _cpu_seconds(pids: Sequence[int]) -> float:
 
 
 class _RandomStepper:
-    """One env of ``env_id`` stepping uniformly random actions, resetting at episode ends (for rate probes)."""
+    """One env of ``env_id`` stepping uniformly random actions, resetting at episode ends (for rate probes).
 
-    def __init__(self, env_id: str, gains: str, seed: int = 0) -> None:
+    With ``config`` (a :class:`~impedance_gym.train.config.TrainConfig`) it is the training's own env instead:
+    the same kwargs and wrappers; under a ``ResidualWrapper`` it steps zero residuals, i.e. the task's
+    scripted baseline, the policy a residual run starts from, so its steps are the contact steps the training
+    takes (random actions would touch the table or the door less often).
+    """
+
+    def __init__(self, env_id: str, gains: str, seed: int = 0, config=None) -> None:
         import gymnasium as gym
 
         from .envs import register_envs
 
         register_envs()
-        self.env = gym.make(env_id, gains=gains)
+        self.zero_actions = False
+        if config is None:
+            self.env = gym.make(env_id, gains=gains)
+        else:
+            from .policies.artifacts import env_wrappers
+            from .policies.residual import ResidualWrapper
+            from .train.envs import make_env
+
+            self.env = make_env(config.env_id, config.env_kwargs, env_wrappers(config.hyperparams))
+            layer = self.env
+            while isinstance(layer, gym.Wrapper) and not self.zero_actions:
+                self.zero_actions = isinstance(layer, ResidualWrapper)
+                layer = layer.env
         self.env.reset(seed=seed)
         self.env.action_space.seed(seed)
 
@@ -700,9 +718,11 @@ class _RandomStepper:
     def run(self, steps: int) -> float:
         """Step ``steps`` times; return the wall-clock seconds it took (the CPU time adds to ``cpu_seconds``)."""
         env = self.env
+        zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype) if self.zero_actions else None
         start, start_cpu = time.perf_counter(), time.process_time()
         for _ in range(steps):
-            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            action = zero if zero is not None else env.action_space.sample()
+            _, _, terminated, truncated, _ = env.step(action)
             if terminated or truncated:
                 env.reset()
         self.cpu_seconds += time.process_time() - start_cpu
@@ -727,7 +747,8 @@ class TrainBench:
     """One row of ``bench --train``: a training configuration beside one env process, measured interleaved.
 
     Attributes:
-        env_steps_per_second: one env process stepping random actions (wall clock), over the probes.
+        env_steps_per_second: one env process of the same configuration (the scripted baseline under a
+            ResidualWrapper, else random actions; wall clock), over the probes.
         train: the training throughput over the same period (probes excluded).
         env_steps_per_cpu_second: the same probes per CPU-second of the process (what ``bench --envs``
             calls steps per CPU-s: the env's cost without the other processes' load).
@@ -753,7 +774,8 @@ def training_rate(
     start-up, imports and the random warm-up are excluded) to the end; the learner's share is the time spent
     in ``model.train()`` within that window.
 
-    With ``probe_env``, one more env of the same id and gains mode steps ``probe_steps`` random actions in
+    With ``probe_env``, one more env of the same configuration (kwargs and wrappers) steps ``probe_steps`` steps
+    of the policy the run starts from (the scripted baseline under a ``ResidualWrapper``, else random actions) in
     this process at the first rollout start after each ``probe_every`` seconds of the window, while the training
     envs wait, so the env rate is measured under the same load as the training; the probes' time is left out of
     the training's. The default, 0 s, probes at every rollout start: a 6000-step window of a contact task holds
@@ -767,7 +789,7 @@ def training_rate(
     from .train.envs import make_training_env
 
     torch.set_num_threads(config.run.torch_threads)
-    stepper = _RandomStepper(config.env_id, config.gains, config.seed + 7) if probe_env else None
+    stepper = _RandomStepper(config.env_id, config.gains, config.seed + 7, config) if probe_env else None
     venv = make_training_env(config, None)
     probes = {"seconds": 0.0, "steps": 0, "last": -math.inf}
     try:
@@ -862,8 +884,9 @@ def run_train_bench(
     table = format_train_table(train_bench(ids or CONTACT_TASKS, gains_modes, skip, measure))
     print(
         f"Training throughput of each task's default configuration (no evaluations or checkpoints), timed from the "
-        f"first rollout after {skip} steps over {measure} steps; one env process stepping random actions is probed "
-        f"in the same run for 100 steps at every rollout start (its time left out of the training's). Load average "
+        f"first rollout after {skip} steps over {measure} steps; one env of the same configuration (its wrappers; "
+        f"the scripted baseline, zero residuals, under a ResidualWrapper, else random actions) is probed in the "
+        f"same process for 100 steps at every rollout start (its time left out of the training's). Load average "
         f"at the end: {load:.2f}."
     )
     print(table)
