@@ -7,9 +7,9 @@ which runs once per physics step. It is measured on a live robosuite Panda
 beside one raw ``mujoco.mj_step`` of the same compiled model.
 
 ``--envs``: environment steps per second of each env (Cartesian ``variable_kd`` law, mujoco and
-pinocchio models) beside robosuite's stock OSC env of the same task and a raw ``mj_step`` loop of
-that task's scene; the ratios to the stock env, and the share of the CPU time the physics alone
-takes (the rest is the law, robosuite's per-policy-step bookkeeping and the env's own step).
+pinocchio models) beside a raw ``mj_step`` loop of its own scene and, for the tasks robosuite has,
+robosuite's stock OSC env; the ratios to the stock env, and each env's share of the raw loop's rate
+(the rest of its CPU time is the law, robosuite's per-policy-step bookkeeping and the env's own step).
 """
 
 from __future__ import annotations
@@ -155,8 +155,26 @@ def _stepper(env, rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -
     return step
 
 
-def _raw_name(task: str) -> str:
-    return f"raw mj_step loop ({task} scene, per policy step)"
+REPLAY_SEED = 1
+"""The random actions of ``bench --envs``' rows of our envs, and of the trajectory their raw loop replays."""
+
+
+def _seeded_stepper(env, actions: list[np.random.Generator]) -> Callable[[], object]:
+    low, high = env.action_space.low, env.action_space.high
+
+    def step() -> object:
+        return env.step(actions[0].uniform(low, high))
+
+    return step
+
+
+def _seeded_reset(env, actions: list[np.random.Generator]) -> None:
+    env.reset(seed=0)
+    actions[0] = np.random.default_rng(REPLAY_SEED)
+
+
+def _raw_name(scene: str) -> str:
+    return f"raw mj_step loop ({scene} scene, per policy step)"
 
 
 def _raw_policy_step(env) -> Callable[[], None]:
@@ -173,13 +191,75 @@ def _raw_policy_step(env) -> Callable[[], None]:
     return raw_policy_step
 
 
-def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = None) -> list[tuple[str, float, float]]:
-    """Environment steps per wall-clock second and per CPU second of this process, each the median over
-    ``rounds`` interleaved batches of ``steps`` random steps (CPU time is steadier on a loaded machine).
+def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Callable[[], None]]:
+    """(step, reset) of a raw ``mj_step`` loop that replays ``steps`` policy steps of one of our envs: the physics
+    alone of the same scene along the same trajectory (the same contacts), what no controller or wrapper can beat.
 
-    Rows: each registered id with the Cartesian ``variable_kd`` law and the mujoco and pinocchio models,
-    robosuite's stock OSC env and a raw ``mj_step`` loop of its scene for the tasks robosuite has, and a
-    raw ``mj_step`` loop of the last robosuite model (in policy-step units).
+    The env is run once here (``reset(seed=0)``, random actions from ``seed``) while every physics step's ``ctrl``
+    is recorded; the loop then sets that ``ctrl`` and calls ``mj_step`` on a copy of the env's MjData from the
+    same reset state. ``mj_step`` is ``mj_step1`` + ``mj_step2`` with the Euler integrator the scenes use, so the
+    replay follows the env's own states (no feedback is needed). The ``ctrl`` writes (one per physics step) are
+    counted in the loop's time, which makes the share of raw slightly optimistic (about 1 %).
+    """
+    import mujoco
+
+    base = env.unwrapped
+    model = base.model
+    substeps = round(base.sim_env.control_timestep / base.sim_env.model_timestep)
+    recorded: list[np.ndarray] = []
+    original = mujoco.mj_step2
+
+    def recording_step2(m, d) -> None:
+        recorded.append(d.ctrl.copy())
+        original(m, d)
+
+    rng = np.random.default_rng(seed)
+    env.reset(seed=0)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    start = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, base.data, start, spec)
+    mujoco.mj_step2 = recording_step2  # policy_step calls mujoco.mj_step2 through the module
+    try:
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(rng.uniform(env.action_space.low, env.action_space.high))
+            if terminated or truncated:
+                break
+    finally:
+        mujoco.mj_step2 = original
+    controls = np.array(recorded)
+    physics = mujoco.MjData(model)
+    position = [0]
+
+    def reset() -> None:
+        mujoco.mj_setState(model, physics, start, spec)
+        mujoco.mj_forward(model, physics)
+        position[0] = 0
+
+    def step() -> None:
+        ctrl, i = physics.ctrl, position[0]
+        for row in controls[i : i + substeps]:
+            ctrl[:] = row
+            mujoco.mj_step(model, physics)
+        position[0] = i + substeps if i + substeps < len(controls) else 0
+
+    return step, reset
+
+
+def _scene_name(env_id: str) -> str:
+    return env_id.split("/", 1)[-1]
+
+
+def env_throughput(
+    steps: int = 100, rounds: int = 5, ids: list[str] | None = None
+) -> list[tuple[str, float, float, float, float]]:
+    """Environment steps per wall-clock second and per CPU second of this process, each the median over
+    ``rounds`` interleaved batches of ``steps`` random steps (CPU time is steadier on a loaded machine), and the
+    smallest and largest CPU rate of the rounds (their spread).
+
+    Rows: each registered id with the Cartesian ``variable_kd`` law and the mujoco and pinocchio models, a raw
+    ``mj_step`` loop replaying each arm id's own physics (:func:`_raw_scene`: the same scene, trajectory and
+    contacts as its mujoco row), and robosuite's stock OSC env and a raw ``mj_step`` loop of its scene for the
+    tasks robosuite has.
     """
     import gymnasium as gym
 
@@ -203,8 +283,13 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
             env.reset(seed=0)
             keep.append(env)
             name = env_id if _is_unit_mass(env_id) else f"{env_id} ({model})"
-            steppers[name] = _stepper(env, rng, env.action_space.low, env.action_space.high)
-            resets[name] = lambda env=env: env.reset(seed=0)
+            # Each round replays the same actions from the same reset: the trajectory the raw loop replays.
+            actions = [np.random.default_rng(REPLAY_SEED)]
+            steppers[name] = _seeded_stepper(env, actions)
+            resets[name] = lambda env=env, actions=actions: _seeded_reset(env, actions)
+            if model == "mujoco" and not _is_unit_mass(env_id):
+                raw = _raw_name(_scene_name(env_id))
+                steppers[raw], resets[raw] = _raw_scene(env, steps, REPLAY_SEED)
         if env_id in STOCK_TASKS:
             stock = _stock_env(STOCK_TASKS[env_id])
             stock.reset()
@@ -213,15 +298,8 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
             name = f"robosuite {STOCK_TASKS[env_id]} (OSC_POSE, variable)"
             steppers[name] = _stepper(stock, rng, low, high)
             resets[name] = stock.reset
-            # The physics alone of this task's scene: what no controller or wrapper can beat.
-            steppers[_raw_name(STOCK_TASKS[env_id])] = _raw_policy_step(stock)
-            resets[_raw_name(STOCK_TASKS[env_id])] = stock.reset
-    # Raw physics of the last robosuite model, converted to policy steps (25 physics steps each at 20 Hz).
-    robosuite_envs = [e if hasattr(e, "sim") else getattr(e.unwrapped, "sim_env", None) for e in keep]
-    raw_env = next((e for e in reversed(robosuite_envs) if e is not None), None)
-    if raw_env is not None:
-        steppers["raw mj_step loop (same model, per policy step)"] = _raw_policy_step(raw_env)
-        resets["raw mj_step loop (same model, per policy step)"] = raw_env.reset
+            steppers[_raw_name(f"robosuite {STOCK_TASKS[env_id]}")] = _raw_policy_step(stock)
+            resets[_raw_name(f"robosuite {STOCK_TASKS[env_id]}")] = stock.reset
     rates: dict[str, list[float]] = {name: [] for name in steppers}
     cpu_rates: dict[str, list[float]] = {name: [] for name in steppers}
     for _ in range(rounds):  # interleaved, so load from other processes hits every row alike
@@ -234,37 +312,186 @@ def env_throughput(steps: int = 100, rounds: int = 5, ids: list[str] | None = No
             cpu_rates[name].append(steps / max(time.process_time() - start_cpu, 1e-9))
     for env in keep:
         env.close()
-    return [(name, float(np.median(rates[name])), float(np.median(cpu_rates[name]))) for name in steppers]
+    return [
+        (name, float(np.median(rates[name])), float(np.median(cpu_rates[name])), min(cpu_rates[name]),
+         max(cpu_rates[name]))
+        for name in steppers
+    ]  # fmt: skip
 
 
-def format_env_table(rows: list[tuple[str, float, float]]) -> str:
-    """Table of steps/s (wall, CPU) with each of our envs' ratio to robosuite's stock env of the same task,
-    and the share of the CPU time that the physics alone takes (the raw ``mj_step`` loop of the scene)."""
-    by_name = {name: (rate, cpu) for name, rate, cpu in rows}
+def format_env_table(rows: list[tuple[str, float, float, float, float]]) -> str:
+    """Table of steps/s (wall, CPU, the CPU rate's spread over the rounds) with each of our envs' ratio to robosuite's
+    stock env of the same task, and its share of the raw ``mj_step`` loop of its own scene (CPU): the env's rate as
+    a fraction of the physics alone (100 % would be an env that costs nothing beyond the physics)."""
+    by_name = {row[0]: row[1:] for row in rows}
     lines = [
-        "| environment | steps/s | steps per CPU-s | vs stock (wall) | vs stock (CPU) | physics share (CPU) |",
+        "| environment | steps/s | steps per CPU-s (min-max) | vs stock (wall) | vs stock (CPU) | share of raw (CPU) |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    for name, rate, cpu in rows:
+    for name, rate, cpu, low, high in rows:
         ratios, share = ("", ""), ""
         for env_id, task in STOCK_TASKS.items():
             stock = by_name.get(f"robosuite {task} (OSC_POSE, variable)")
-            raw = by_name.get(_raw_name(task))
             if name.startswith(env_id) and stock:
                 ratios = (f"{rate / stock[0]:.2f}x", f"{cpu / stock[1]:.2f}x")
-            if raw and (name.startswith(env_id) or name == f"robosuite {task} (OSC_POSE, variable)"):
+            raw = by_name.get(_raw_name(f"robosuite {task}"))
+            if raw and name == f"robosuite {task} (OSC_POSE, variable)":
                 share = f"{cpu / raw[1]:.0%}"
-        lines.append(f"| {name} | {rate:.1f} | {cpu:.1f} | {ratios[0]} | {ratios[1]} | {share} |")
+        if not name.startswith("raw ") and " (" in name and name.startswith("impedance_gym/"):
+            raw = by_name.get(_raw_name(_scene_name(name.split(" (", 1)[0])))
+            if raw:
+                share = f"{cpu / raw[1]:.0%}"
+        lines.append(
+            f"| {name} | {rate:.1f} | {cpu:.1f} ({low:.0f}-{high:.0f}) | {ratios[0]} | {ratios[1]} | {share} |"
+        )
     return "\n".join(lines)
 
 
 def run_env_bench(steps: int = 100, rounds: int = 5, ids: list[str] | None = None) -> str:
     """Measure, print and return the environment-throughput table."""
+    import os
+
+    start_load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     table = format_env_table(env_throughput(steps, rounds, ids))
+    end_load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"Environment steps/s (20 Hz policy, 500 Hz law and physics), median of {rounds} interleaved rounds "
-        f"of {steps} random steps; Cartesian variable_kd law, F/T feedback."
+        f"of {steps} random steps; Cartesian variable_kd law, F/T feedback. Load average {start_load:.2f} at the "
+        f"start, {end_load:.2f} at the end."
     )
+    print(table)
+    return table
+
+
+# -- where a policy step's CPU goes (``--profile``) -------------------------------------------------------
+
+PROFILE_CATEGORIES = (
+    "physics (mj_step1/2, mj_fwdPosition/Velocity, mj_forward)",
+    "the law (every physics step)",
+    "robosuite: controller and bookkeeping at the first physics step",
+    "robosuite: _post_action (its reward, Wipe's markers)",
+    "env: action decode",
+    "env: command (segment, inertia floor, spring bound)",
+    "env: observation",
+    "env: info",
+    "env: reward terms and task checks",
+    "env: inertia scale",
+)
+
+
+def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) -> tuple[float, dict[str, float]]:
+    """CPU time of one policy step of ``gym.make(env_id, **kwargs)`` (random actions from ``seed``, after 20
+    warm-up steps), µs, and its exclusive part per :data:`PROFILE_CATEGORIES` (the rest is ``"glue"``: the
+    wrappers, gymnasium and the lines between), µs per policy step.
+
+    Each category's calls are wrapped with a CPU timer (``time.process_time_ns``) that leaves out the calls it
+    makes to another category, so the parts add up to the total. The timers themselves cost about 1 µs per call
+    (some 60 per policy step), which lands in the categories timed; a step is about that much slower than in
+    ``bench --envs``. The wrappers are removed afterwards.
+    """
+    import gymnasium as gym
+    import mujoco
+
+    from .envs import impedance_arm, register_envs, robosuite_env
+    from .envs.action_space import ActionLayout
+
+    register_envs()
+    clock = time.process_time_ns
+    totals = dict.fromkeys(PROFILE_CATEGORIES, 0)
+    stack = [0]
+    restore: list[tuple[object, str, object | None]] = []
+
+    def timed(category: str, function):
+        def wrapper(*args, **kw):
+            stack.append(0)
+            start = clock()
+            try:
+                return function(*args, **kw)
+            finally:
+                elapsed = clock() - start
+                totals[category] += elapsed - stack.pop()
+                stack[-1] += elapsed
+
+        return wrapper
+
+    def wrap(owner, name: str, category: str) -> None:
+        if hasattr(owner, name):
+            restore.append((owner, name, vars(owner).get(name)))  # None: inherited, deleted again afterwards
+            setattr(owner, name, timed(category, getattr(owner, name)))
+
+    physics, law, robosuite_first, post = PROFILE_CATEGORIES[:4]
+    for name in ("mj_step", "mj_step1", "mj_step2", "mj_forward", "mj_fwdPosition", "mj_fwdVelocity"):
+        wrap(mujoco, name, physics)
+    arm_class = impedance_arm.ImpedanceArm
+    for name in ("compute_torque", "record_contact_force", "run_physics_steps"):
+        wrap(arm_class, name, law)
+    wrap(arm_class, "command", PROFILE_CATEGORIES[5])
+    from .envs.robosuite_adapter import ImpedanceCompositeController  # robosuite rebuilds its instances at reset
+
+    for name in ("set_goal", "run_controller"):
+        wrap(ImpedanceCompositeController, name, robosuite_first)
+    wrap(ActionLayout, "decode", PROFILE_CATEGORIES[4])
+    env_class = robosuite_env.RobosuiteImpedanceEnv
+    for name, category in (
+        ("_observation", PROFILE_CATEGORIES[6]),
+        ("_info", PROFILE_CATEGORIES[7]),
+        ("_reward_terms", PROFILE_CATEGORIES[8]),
+        ("_task_failure", PROFILE_CATEGORIES[8]),
+        ("_is_success", PROFILE_CATEGORIES[8]),
+        ("_own_inertia_diagonal", PROFILE_CATEGORIES[9]),
+    ):
+        wrap(env_class, name, category)  # fmt: skip
+    try:
+        env = gym.make(env_id, **kwargs)
+        base = env.unwrapped
+        sim_env = base.sim_env
+        for name, category in (("_pre_action", robosuite_first), ("_post_action", post)):
+            setattr(sim_env, name, timed(category, getattr(sim_env, name)))  # instance attributes: gone with the env
+        rng = np.random.default_rng(seed)
+        env.reset(seed=seed)
+        low, high = env.action_space.low, env.action_space.high
+
+        def run(count: int) -> None:
+            for _ in range(count):
+                _, _, terminated, truncated, _ = env.step(rng.uniform(low, high))
+                if terminated or truncated:
+                    env.reset()
+
+        run(20)
+        for key in totals:
+            totals[key] = 0
+        start = clock()
+        run(steps)
+        total = clock() - start
+        env.close()
+    finally:
+        for owner, name, original in reversed(restore):
+            if original is None:
+                delattr(owner, name)
+            else:
+                setattr(owner, name, original)
+    parts = {key: value / steps / 1e3 for key, value in totals.items()}
+    parts["glue (gymnasium wrappers, the env's step, policy_step)"] = (total - sum(totals.values())) / steps / 1e3
+    return total / steps / 1e3, parts
+
+
+def run_profile(ids: Sequence[str] | None = None, steps: int = 300) -> str:
+    """Measure, print and return the policy-step profile of each id (default: PegInHole-v1, Wipe-v0, Door-v0)."""
+    import os
+
+    ids = list(ids or ("impedance_gym/PegInHole-v1", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0"))
+    results = {env_id: policy_step_profile(env_id, steps) for env_id in ids}
+    names = list(next(iter(results.values()))[1])
+    lines = ["| part | " + " | ".join(f"{env_id.split('/')[-1]} (µs, share)" for env_id in ids) + " |",
+             "|---|" + "---:|" * len(ids)]  # fmt: skip
+    for name in names:
+        cells = [f"{parts[name]:.0f} ({parts[name] / total:.0%})" for total, parts in results.values()]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines.append("| **policy step** | " + " | ".join(f"**{total:.0f}**" for total, _ in results.values()) + " |")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"CPU per policy step by part (default kwargs, random actions, {steps} steps after 20, exclusive CPU "
+          f"time per category; timers add about 1 µs per timed call). Load average {load:.2f}.")  # fmt: skip
+    table = "\n".join(lines)
     print(table)
     return table
 
@@ -455,15 +682,33 @@ def _cpu_seconds(pids: Sequence[int]) -> float:
 
 
 class _RandomStepper:
-    """One env of ``env_id`` stepping uniformly random actions, resetting at episode ends (for rate probes)."""
+    """One env of ``env_id`` stepping uniformly random actions, resetting at episode ends (for rate probes).
 
-    def __init__(self, env_id: str, gains: str, seed: int = 0) -> None:
+    With ``config`` (a :class:`~impedance_gym.train.config.TrainConfig`) it is the training's own env instead:
+    the same kwargs and wrappers; under a ``ResidualWrapper`` it steps zero residuals, i.e. the task's
+    scripted baseline, the policy a residual run starts from, so its steps are the contact steps the training
+    takes (random actions would touch the table or the door less often).
+    """
+
+    def __init__(self, env_id: str, gains: str, seed: int = 0, config=None) -> None:
         import gymnasium as gym
 
         from .envs import register_envs
 
         register_envs()
-        self.env = gym.make(env_id, gains=gains)
+        self.zero_actions = False
+        if config is None:
+            self.env = gym.make(env_id, gains=gains)
+        else:
+            from .policies.artifacts import env_wrappers
+            from .policies.residual import ResidualWrapper
+            from .train.envs import make_env
+
+            self.env = make_env(config.env_id, config.env_kwargs, env_wrappers(config.hyperparams))
+            layer = self.env
+            while isinstance(layer, gym.Wrapper) and not self.zero_actions:
+                self.zero_actions = isinstance(layer, ResidualWrapper)
+                layer = layer.env
         self.env.reset(seed=seed)
         self.env.action_space.seed(seed)
 
@@ -473,9 +718,11 @@ class _RandomStepper:
     def run(self, steps: int) -> float:
         """Step ``steps`` times; return the wall-clock seconds it took (the CPU time adds to ``cpu_seconds``)."""
         env = self.env
+        zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype) if self.zero_actions else None
         start, start_cpu = time.perf_counter(), time.process_time()
         for _ in range(steps):
-            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            action = zero if zero is not None else env.action_space.sample()
+            _, _, terminated, truncated, _ = env.step(action)
             if terminated or truncated:
                 env.reset()
         self.cpu_seconds += time.process_time() - start_cpu
@@ -500,7 +747,8 @@ class TrainBench:
     """One row of ``bench --train``: a training configuration beside one env process, measured interleaved.
 
     Attributes:
-        env_steps_per_second: one env process stepping random actions (wall clock), over the probes.
+        env_steps_per_second: one env process of the same configuration (the scripted baseline under a
+            ResidualWrapper, else random actions; wall clock), over the probes.
         train: the training throughput over the same period (probes excluded).
         env_steps_per_cpu_second: the same probes per CPU-second of the process (what ``bench --envs``
             calls steps per CPU-s: the env's cost without the other processes' load).
@@ -526,7 +774,8 @@ def training_rate(
     start-up, imports and the random warm-up are excluded) to the end; the learner's share is the time spent
     in ``model.train()`` within that window.
 
-    With ``probe_env``, one more env of the same id and gains mode steps ``probe_steps`` random actions in
+    With ``probe_env``, one more env of the same configuration (kwargs and wrappers) steps ``probe_steps`` steps
+    of the policy the run starts from (the scripted baseline under a ``ResidualWrapper``, else random actions) in
     this process at the first rollout start after each ``probe_every`` seconds of the window, while the training
     envs wait, so the env rate is measured under the same load as the training; the probes' time is left out of
     the training's. The default, 0 s, probes at every rollout start: a 6000-step window of a contact task holds
@@ -540,7 +789,7 @@ def training_rate(
     from .train.envs import make_training_env
 
     torch.set_num_threads(config.run.torch_threads)
-    stepper = _RandomStepper(config.env_id, config.gains, config.seed + 7) if probe_env else None
+    stepper = _RandomStepper(config.env_id, config.gains, config.seed + 7, config) if probe_env else None
     venv = make_training_env(config, None)
     probes = {"seconds": 0.0, "steps": 0, "last": -math.inf}
     try:
@@ -635,8 +884,9 @@ def run_train_bench(
     table = format_train_table(train_bench(ids or CONTACT_TASKS, gains_modes, skip, measure))
     print(
         f"Training throughput of each task's default configuration (no evaluations or checkpoints), timed from the "
-        f"first rollout after {skip} steps over {measure} steps; one env process stepping random actions is probed "
-        f"in the same run for 100 steps at every rollout start (its time left out of the training's). Load average "
+        f"first rollout after {skip} steps over {measure} steps; one env of the same configuration (its wrappers; "
+        f"the scripted baseline, zero residuals, under a ResidualWrapper, else random actions) is probed in the "
+        f"same process for 100 steps at every rollout start (its time left out of the training's). Load average "
         f"at the end: {load:.2f}."
     )
     print(table)

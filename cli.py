@@ -148,6 +148,7 @@ def _bench(args: argparse.Namespace) -> int:
         run_controller_bench,
         run_env_bench,
         run_fuzz,
+        run_profile,
         run_train_bench,
         run_vector_bench,
     )
@@ -159,6 +160,9 @@ def _bench(args: argparse.Namespace) -> int:
         print(format_fuzz_table(counts))
         bad = sum(c.crashes + c.non_finite_obs for c in counts.values())
         return 1 if bad else 0
+    if args.profile:
+        run_profile(ids=args.ids, steps=args.steps if args.steps != 100 else 300)
+        return 0
     if args.learner:  # not part of "everything": it takes minutes (sbx compiles its updates)
         from .train.learner_bench import run_learner_bench
 
@@ -753,6 +757,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="gradient updates/s of candidate off-policy learners (SB3, sb3-contrib, sbx) beside each arm task's "
         "env steps/s, same run; run only when named",
+    )
+    bench.add_argument(
+        "--profile",
+        action="store_true",
+        help="instead: where a policy step's CPU goes (physics, the law, robosuite, the env's parts), per id "
+        "(default: PegInHole-v1, Wipe-v0, Door-v0; --steps, default 300)",
     )
     bench.add_argument("--num-envs", type=int, default=256, help="--vector: bodies in the batch (default: %(default)s)")
     bench.add_argument(

@@ -34,6 +34,7 @@ from ..control.so3 import cross3, so3_exp, so3_log
 from ..control.stability import DEFAULT_INERTIA_FLOOR, apply_inertia_floor
 from ..control.trajectory import CartesianSegment, JointSegment
 from ..control.validation import as_array
+from . import law_kernel
 from .dynamics.mujoco_model import MujocoArmModel, PerturbedArmModel
 from .feedback import (
     ForceTorqueSensorFeedback,
@@ -180,6 +181,8 @@ class ImpedanceArm:
         self._cartesian = config.space == "cartesian"
         self._qpos, self._qvel = data.qpos, data.qvel
         self._qpos_index, self._dof_index = _as_slice(self.qpos_ids), _as_slice(self.dof_ids)
+        self._actuator_index = _as_slice(self.actuator_ids)
+        self._compiled = _CompiledStep.build(self)
         self.reset()
 
     # -- construction ---------------------------------------------------------------------------
@@ -213,6 +216,7 @@ class ImpedanceArm:
     # -- episode --------------------------------------------------------------------------------
     def reset(self) -> None:
         """Hold the current pose: the virtual trajectory starts where the arm is, at rest."""
+        self._terms_cache = self._lambda_cache = self._start_cache = None  # a reset may also change the model
         mujoco.mj_forward(self.model, self.data)
         q = self.data.qpos[self.qpos_ids].copy()
         self.posture = NullSpacePosture(
@@ -328,15 +332,47 @@ class ImpedanceArm:
         """The arm's own inertia at the data's state: Lambda (6, 6) in Cartesian space, M(q) (n, n) in joint
         space (kg, kg·m²), from the model portion (what the inertia floor and relative M* use)."""
         q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
-        terms, kinematics = self.dynamics.compute(q, qd)
+        terms, kinematics = self._model_terms(q, qd)
         if self.config.space == "cartesian":
-            return operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
-        return terms.mass_matrix
+            return self._lambda(terms, kinematics).copy()
+        return terms.mass_matrix.copy()
+
+    def _model_terms(self, q: np.ndarray, qd: np.ndarray):
+        """``self.dynamics.compute(q, qd)`` at the data's state, computed once per state between physics steps:
+        the env reads it after a step (the inertia scale) and at the next command (the floor) at the same state.
+        Keyed on the simulation time and the whole qpos and qvel (cleared at reset); the results are shared."""
+        d = self.data
+        cache = self._terms_cache
+        if (
+            cache is not None
+            and cache[0] == d.time
+            and np.array_equal(cache[1], d.qpos)
+            and (np.array_equal(cache[2], d.qvel))
+        ):
+            return cache[3]
+        result = self.dynamics.compute(q, qd)
+        self._terms_cache = (d.time, d.qpos.copy(), d.qvel.copy(), result)
+        self._lambda_cache = None
+        return result
+
+    def _lambda(self, terms, kinematics) -> np.ndarray:
+        """``operational_space_inertia(M, J)`` of :meth:`_model_terms`' result, once per result (shared)."""
+        cache = self._lambda_cache
+        if cache is not None and cache[0] is terms:
+            return cache[1]
+        value = operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
+        self._lambda_cache = (terms, value)
+        return value
 
     def next_segment_start(self) -> CartesianTarget | JointTarget:
         """Where the virtual trajectory would be at the next physics step: the next segment starts there,
-        with that velocity."""
-        return self.segment.sample(self.substep * self.dt)
+        with that velocity (sampled once per segment and substep: the env's goal and the command both ask)."""
+        cache = self._start_cache
+        if cache is not None and cache[0] is self.segment and cache[1] == self.substep:
+            return cache[2]
+        start = self.segment.sample(self.substep * self.dt)
+        self._start_cache = (self.segment, self.substep, start)
+        return start
 
     def _floor_ratio(self) -> float | None:
         return self.config.inertia_floor if self.config.ext_force_source != "none" else None
@@ -346,7 +382,7 @@ class ImpedanceArm:
         if floor is None:
             return gains
         if self.config.space == "cartesian":
-            own_inertia = operational_space_inertia(terms.mass_matrix, kinematics.jacobian)
+            own_inertia = self._lambda(terms, kinematics)
             return apply_inertia_floor(gains, own_inertia, floor, (slice(0, 3), slice(3, 6)))
         return apply_inertia_floor(gains, terms.mass_matrix, floor)
 
@@ -356,7 +392,7 @@ class ImpedanceArm:
         if self._floor_ratio() is None:
             return gains
         q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
-        return self._floored(gains, *self.dynamics.compute(q, qd))
+        return self._floored(gains, *self._model_terms(q, qd))
 
     def _admitted_gains(self, gains: ImpedanceGains, start: CartesianTarget | JointTarget) -> ImpedanceGains:
         """``gains`` raised to the inertia floor, then limited by the energy tank (each when enabled); a change the
@@ -364,7 +400,7 @@ class ImpedanceArm:
         if self._floor_ratio() is None and self.tank is None:
             return gains
         q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
-        terms, kinematics = self.dynamics.compute(q, qd)
+        terms, kinematics = self._model_terms(q, qd)
         cartesian = self.config.space == "cartesian"
         gains = self._floored(gains, terms, kinematics)
         if self.tank is not None:
@@ -469,6 +505,32 @@ class ImpedanceArm:
         self.tau_cmd, self.tau_applied = tau, clipped_tau
         return clipped
 
+    def run_physics_steps(self, count: int) -> None:
+        """``count`` physics steps of the lite loop (:func:`~impedance_gym.envs.robosuite_adapter.policy_step`):
+        ``mj_step1``, :meth:`compute_torque` into the arm's actuators' ``ctrl``, ``mj_step2``, each.
+
+        After a policy step's first physics step, with the compiled step in use, the loop runs in
+        :meth:`_CompiledStep.run` (one compiled call per physics step, no Python around it); a physics step it
+        cannot take (a failed factorisation, a non-finite torque) and the rest run here.
+        """
+        m, d = self.model, self.data
+        step1, step2, ctrl, index = mujoco.mj_step1, mujoco.mj_step2, d.ctrl, self._actuator_index
+        compiled = self._compiled
+        if (
+            compiled is not None and compiled.verified and self.substep and self.external_wrench is None
+            and self.tank is None
+        ):  # fmt: skip
+            done, pending = compiled.run(self, count)
+            if pending:  # mj_step1 of the next physics step has run
+                ctrl[index] = self.compute_torque()
+                step2(m, d)
+                done += 1
+            count -= done
+        for _ in range(count):
+            step1(m, d)
+            ctrl[index] = self.compute_torque()
+            step2(m, d)
+
     def compute_torque(self) -> np.ndarray:
         """Joint torques for this physics step, clipped to the actuator range, shape (n,), N·m.
 
@@ -478,6 +540,11 @@ class ImpedanceArm:
         law runs as its compiled copy (:mod:`~impedance_gym.envs.law_kernel`), which defers to the
         reference law wherever that handles a special case.
         """
+        compiled = self._compiled
+        if compiled is not None and self.substep and self.external_wrench is None and self.tank is None:
+            tau = compiled.step(self)
+            if tau is not None:
+                return tau
         if self.external_wrench is not None:
             self._apply_external_wrench()
         if self.substep:  # cfrc_ext holds the last physics step's forces: at substep 0, the previous segment's
@@ -525,6 +592,193 @@ class ImpedanceArm:
             clipped = bool((self.tau_applied != tau).any())
         self.clipped_steps += clipped
         return self.tau_applied
+
+
+class _CompiledStep:
+    """The Python path of :meth:`ImpedanceArm.compute_torque` after a policy step's first physics step, as one
+    compiled call (:func:`~impedance_gym.envs.law_kernel.physics_step`): Cartesian space, the exact
+    ``mujoco`` model, F/T feedback without imperfections or none, no applied wrench, no energy tank.
+
+    Its first step is checked against the Python path at the same state, bit for bit; on any difference (another
+    numpy build's BLAS, say) it turns itself off and the Python path runs on. A step whose factorisation fails or
+    whose torque is not finite also runs the Python path, which handles it.
+    """
+
+    def __init__(self, arm: ImpedanceArm, functions: np.ndarray) -> None:
+        m, d = arm.model, arm.data
+        feedback = arm.feedback
+        site = arm.site_id
+        dims = np.zeros(law_kernel.DIM_SIZE, dtype=np.int64)
+        dims[: law_kernel.DIM_SITE] = (m.nq, m.nv, m.nM, m.nbody, m.nsite, m.nsensordata)
+        dims[law_kernel.DIM_SITE], dims[law_kernel.DIM_SITE_BODY] = site, m.site_bodyid[site]
+        consts = np.zeros(law_kernel.consts_size(arm.n))
+        n = arm.n
+        consts[:n], consts[n : 2 * n] = arm.torque_low, arm.torque_high
+        consts[2 * n : 3 * n] = arm.dynamics.frictionloss
+        if isinstance(feedback, ForceTorqueSensorFeedback):
+            dims[law_kernel.DIM_FEEDBACK] = law_kernel.FEEDBACK_FT
+            dims[law_kernel.DIM_FT_SITE], dims[law_kernel.DIM_FT_BODY] = feedback.site_id, feedback.body_id
+            dims[law_kernel.DIM_FORCE_ADR] = feedback._force_adr.start
+            dims[law_kernel.DIM_TORQUE_ADR] = feedback._torque_adr.start
+            tool = consts[4 * n :]
+            tool[:3], tool[3:12], tool[12] = (
+                feedback.tool_com_local,
+                feedback.tool_inertia_local.ravel(),
+                feedback.tool_mass,
+            )
+        else:
+            dims[law_kernel.DIM_FEEDBACK] = law_kernel.FEEDBACK_NONE
+        consts[3 * n : 4 * n] = arm.dynamics._friction_velocity
+        buffers = (d.qpos, d.qvel, d.qM, d.qfrc_bias, d.qfrc_passive, d.site_xpos, d.site_xmat, d.sensordata,
+                   d.cfrc_ext, d.xmat, d.xpos)  # fmt: skip
+        self._buffers = buffers  # the views stay alive with their addresses
+        pointers = [m._address, d._address] + [b.ctypes.data for b in buffers]
+        tools = np.asarray(arm.tool_body_ids, dtype=np.int64)
+        self.layout = np.concatenate(
+            (functions, pointers, dims, [n, len(tools)], arm.qpos_ids, arm.dof_ids, tools)
+        ).astype(np.int64)
+        self.values = np.concatenate((consts, np.zeros(law_kernel.params_size(n))))
+        self.params = self.values[len(consts) :]
+        self.work = np.empty(m.nv * m.nv + 12 * m.nv)
+        self.contact = np.zeros(3)
+        self._packed: tuple = (None, None, None)
+        self.verified = False
+        # The pinocchio model portion runs in Python (pinocchio's own calls); the rest of the step is compiled.
+        self.external_model = type(arm.dynamics) is not MujocoArmModel
+
+    def _call(self, arm: ImpedanceArm, elapsed: float, out: np.ndarray) -> tuple[int, bool]:
+        """The compiled step at ``elapsed`` into ``out``: (status, clipped), as :func:`law_kernel.physics_step`."""
+        if not self.external_model:
+            return law_kernel.physics_step(self.layout, self.values, elapsed, self.contact, self.work, out)
+        q, qd = arm._qpos[arm._qpos_index], arm._qvel[arm._dof_index]
+        try:
+            terms, kinematics = arm.dynamics.compute(q, qd)
+        except (ValueError, np.linalg.LinAlgError):  # the Python path meets (and handles) the same
+            return law_kernel.FACTORISATION_FAILED, False
+        return law_kernel.law_step_with_terms(
+            self.layout, self.values, q, qd, terms.mass_matrix, terms.bias, terms.friction, kinematics.jacobian,
+            kinematics.jacobian_dot_qd, kinematics.position, kinematics.rotation, elapsed, self.contact, out,
+        )  # fmt: skip
+
+    @classmethod
+    def build(cls, arm: ImpedanceArm) -> _CompiledStep | None:
+        """The compiled step for ``arm``, or None where it does not apply (the Python path then always runs)."""
+        feedback = arm.feedback
+        if arm.config.space != "cartesian" or type(arm.dynamics).__name__ not in ("MujocoArmModel", "PinocchioArm"):
+            return None
+        if not (
+            isinstance(feedback, NoFeedback) or (isinstance(feedback, ForceTorqueSensorFeedback) and feedback._plain)
+        ):
+            return None
+        functions = law_kernel.native_functions()
+        return None if functions is None else cls(arm, functions)
+
+    def _pack(self, arm: ImpedanceArm) -> None:
+        segment, gains, posture = arm.segment, arm.gains, arm.posture
+        p, n = self.params, arm.n
+        p[0:28] = segment.sample_knots.ravel()
+        p[28:37], p[37:46], p[46:55] = (
+            segment.start_rotation.ravel(),
+            segment.skew_start.ravel(),
+            segment.skew2_start.ravel(),
+        )
+        p[55] = segment.duration
+        p[56:92], p[92:128], p[128:164] = gains.stiffness.ravel(), gains.damping.ravel(), gains.inertia_inv.ravel()
+        p[164 : 164 + n], p[164 + n : 164 + 2 * n] = posture.position, posture.stiffness
+        p[164 + 2 * n : 164 + 3 * n] = posture.damping
+        self._packed = (segment, gains, posture)
+
+    def step(self, arm: ImpedanceArm) -> np.ndarray | None:
+        """One physics step (substep > 0); None if the Python path must run it (nothing changed then)."""
+        packed = self._packed
+        if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
+            self._pack(arm)
+        if not self.verified:
+            return self._verify(arm)
+        n = arm.n
+        contact = self.contact
+        contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
+        out = np.empty(2 * n + 6)
+        elapsed = arm.substep * arm.dt
+        status, clipped = self._call(arm, elapsed, out)
+        if status != OK:
+            return None
+        arm.peak_contact_force, arm._contact_force_sum = float(contact[0]), float(contact[1])
+        arm._contact_force_count = int(contact[2])
+        arm._target_at, arm._target = (arm.segment, elapsed), None
+        arm.substep += 1
+        arm.tau_cmd, arm.tau_applied, arm.wrench_feedback = out[:n], out[n : 2 * n], out[2 * n :]
+        arm.clipped_steps += clipped
+        return arm.tau_applied
+
+    def run(self, arm: ImpedanceArm, count: int) -> tuple[int, bool]:
+        """Up to ``count`` physics steps (``mj_step1``, the compiled step into the arm's ``ctrl``, ``mj_step2``),
+        the arm's state brought up to date at the end. Returns ``(done, pending)``: the physics steps taken,
+        and whether ``mj_step1`` of one more has run whose torque the Python path must compute (its compiled step
+        failed: nothing of it was kept)."""
+        packed = self._packed
+        if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
+            self._pack(arm)
+        m, d, n = arm.model, arm.data, arm.n
+        step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+        layout, values, work, contact = self.layout, self.values, self.work, self.contact
+        if self.external_model:
+            call = self._call
+
+            def physics_step(layout, values, elapsed, contact, work, out):
+                return call(arm, elapsed, out)
+        else:
+            physics_step = law_kernel.physics_step
+        contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
+        out = np.empty(2 * n + 6)
+        ctrl, index, torque = d.ctrl, arm._actuator_index, out[n : 2 * n]
+        substep, dt, clipped_steps, done, pending = arm.substep, arm.dt, 0, 0, False
+        for _ in range(count):
+            step1(m, d)
+            status, clipped = physics_step(layout, values, substep * dt, contact, work, out)
+            if status != OK:
+                pending = True
+                break
+            ctrl[index] = torque
+            clipped_steps += clipped
+            substep += 1
+            step2(m, d)
+            done += 1
+        if done:
+            arm.peak_contact_force, arm._contact_force_sum = float(contact[0]), float(contact[1])
+            arm._contact_force_count = int(contact[2])
+            arm._target_at, arm._target = (arm.segment, (substep - 1) * dt), None
+            arm.substep = substep
+            arm.clipped_steps += clipped_steps
+            arm.tau_cmd, arm.tau_applied, arm.wrench_feedback = out[:n], out[n : 2 * n], out[2 * n :]
+        return done, pending
+
+    _STATE = ("substep", "peak_contact_force", "_contact_force_sum", "_contact_force_count", "clipped_steps",
+              "_target_at", "_target", "tau_cmd", "tau_applied", "wrench_feedback", "unstable")  # fmt: skip
+    _RESULT = ("tau_cmd", "tau_applied", "wrench_feedback", "peak_contact_force", "_contact_force_sum", "clipped_steps")
+
+    def _verify(self, arm: ImpedanceArm) -> np.ndarray | None:
+        """Run the compiled step and the Python path at this state; keep the compiled one if they agree bit for
+        bit. Returns None (the caller runs the Python path, for real, after this)."""
+        saved = [getattr(arm, name) for name in self._STATE]
+        self.verified = True
+        if self.step(arm) is None:  # a case the Python path handles: try again at the next step
+            self.verified = False
+            return None
+        mine = [np.copy(getattr(arm, name)) for name in self._RESULT]
+        for name, value in zip(self._STATE, saved, strict=True):
+            setattr(arm, name, value)
+        compiled, arm._compiled = arm._compiled, None
+        try:
+            arm.compute_torque()
+        finally:
+            arm._compiled = compiled
+        same = all(np.array_equal(a, getattr(arm, b)) for a, b in zip(mine, self._RESULT, strict=True))
+        for name, value in zip(self._STATE, saved, strict=True):
+            setattr(arm, name, value)
+        if not same:
+            arm._compiled = None  # another BLAS or libm: the Python path from now on
+        return None
 
 
 def _as_slice(ids: np.ndarray) -> slice | np.ndarray:

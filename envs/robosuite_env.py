@@ -54,6 +54,7 @@ from .robosuite_adapter import (
     make_robosuite_env,
     policy_step,
 )
+from .scenes import wipe_markers
 from .task_terms import in_range
 
 CARTESIAN_FIXED = {"K": [500.0] * 3 + [50.0] * 3, "damping_ratio": 1.0, "M": [2.0] * 3 + [0.1] * 3}
@@ -269,6 +270,10 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         )  # fmt: skip
         for name in list(self.sim_env._observables):  # we read the sim directly; robosuite's 500 Hz sampling is waste
             self.sim_env.modify_observable(name, "enabled", False)
+        from robosuite.environments.manipulation.wipe import Wipe  # after robosuite_adapter chose MUJOCO_GL
+
+        if isinstance(self.sim_env, Wipe):  # its per-step marker bookkeeping, compiled (scenes/wipe_markers.py)
+            wipe_markers.install(self.sim_env)
         self.sim_env.reset()
         self.model = self.sim_env.sim.model._model
         self.data = self.sim_env.sim.data._data
@@ -538,8 +543,16 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         return self._inertia_scale.copy()
 
     def gains_in_force(self) -> dict[str, np.ndarray]:
-        """Per-axis K*, zeta and M* the arm uses now (M* may have been raised to the inertia floor)."""
-        return _per_axis_gains(self.arm.gains)
+        """Per-axis K*, zeta and M* the arm uses now (M* may have been raised to the inertia floor); read-only
+        arrays (the step's decode and observation both read them: computed once per gains)."""
+        gains = self.arm.gains
+        cached = getattr(self, "_gains_in_force", None)
+        if cached is None or cached[0] is not gains:  # ImpedanceGains are immutable: identity is the key
+            values = _per_axis_gains(gains)
+            for value in values.values():
+                value.setflags(write=False)
+            cached = self._gains_in_force = (gains, values)
+        return dict(cached[1])
 
     def fixed_gains_in_force(self) -> dict[str, np.ndarray]:
         """Per-axis K*, zeta and M* of ``fixed_gains`` raised to the inertia floor at this state: what an env of
