@@ -35,8 +35,25 @@ class Timing:
 
 
 def _is_unit_mass(env_id: str) -> bool:
-    """UnitMass-v0 and -v1: one numpy body, no robosuite (no ``model`` or ``space`` argument)."""
-    return env_id.startswith("impedance_gym/UnitMass-")
+    """A numpy task (UnitMass-v0 and -v1: one body, no robosuite, no ``model`` or ``space`` argument), by its card."""
+    from .envs import task_card
+
+    return task_card(env_id).backend == "numpy"
+
+
+def stock_tasks() -> dict[str, str]:
+    """Env id -> the stock robosuite env ``--envs`` compares it with, from the task cards."""
+    from .envs import task_cards
+
+    return {card.id: card.stock_robosuite_env for card in task_cards() if card.stock_robosuite_env}
+
+
+def contact_tasks() -> tuple[str, ...]:
+    """The robosuite contact tasks whose default training configuration ``--train`` measures (``bench_train`` on
+    their cards)."""
+    from .envs import task_cards
+
+    return tuple(card.id for card in task_cards() if card.bench_train)
 
 
 def time_call(call: Callable[[], object], repeats: int, batches: int, before_batch: Callable[[], object]) -> Timing:
@@ -128,7 +145,6 @@ def run_controller_bench(repeats: int = 200, batches: int = 20) -> str:
 
 # -- environment throughput (``--envs``) ---------------------------------------------------------
 
-STOCK_TASKS = {"impedance_gym/Wipe-v0": "Wipe", "impedance_gym/Door-v0": "Door"}
 """Our ids whose robosuite task exists stock, for the comparison."""
 STOCK_KWARGS = {"Door": {"use_latch": False}}
 """Make the stock task match ours (Door-v0 has no latch by default, as in robosuite's benchmark)."""
@@ -263,11 +279,12 @@ def env_throughput(
     """
     import gymnasium as gym
 
-    from .envs import ENVIRONMENTS, register_envs
+    from .envs import register_envs, task_cards
 
     register_envs()
 
-    ids = ids or [row.id for row in ENVIRONMENTS]
+    ids = ids or [card.id for card in task_cards()]
+    stock = stock_tasks()
     rng = np.random.default_rng(0)
     steppers: dict[str, Callable[[], object]] = {}
     resets: dict[str, Callable[[], object]] = {}
@@ -290,16 +307,16 @@ def env_throughput(
             if model == "mujoco" and not _is_unit_mass(env_id):
                 raw = _raw_name(_scene_name(env_id))
                 steppers[raw], resets[raw] = _raw_scene(env, steps, REPLAY_SEED)
-        if env_id in STOCK_TASKS:
-            stock = _stock_env(STOCK_TASKS[env_id])
+        if env_id in stock:
+            stock = _stock_env(stock[env_id])
             stock.reset()
             keep.append(stock)
             low, high = stock.action_spec
-            name = f"robosuite {STOCK_TASKS[env_id]} (OSC_POSE, variable)"
+            name = f"robosuite {stock[env_id]} (OSC_POSE, variable)"
             steppers[name] = _stepper(stock, rng, low, high)
             resets[name] = stock.reset
-            steppers[_raw_name(f"robosuite {STOCK_TASKS[env_id]}")] = _raw_policy_step(stock)
-            resets[_raw_name(f"robosuite {STOCK_TASKS[env_id]}")] = stock.reset
+            steppers[_raw_name(f"robosuite {stock[env_id]}")] = _raw_policy_step(stock)
+            resets[_raw_name(f"robosuite {stock[env_id]}")] = stock.reset
     rates: dict[str, list[float]] = {name: [] for name in steppers}
     cpu_rates: dict[str, list[float]] = {name: [] for name in steppers}
     for _ in range(rounds):  # interleaved, so load from other processes hits every row alike
@@ -330,7 +347,7 @@ def format_env_table(rows: list[tuple[str, float, float, float, float]]) -> str:
     ]
     for name, rate, cpu, low, high in rows:
         ratios, share = ("", ""), ""
-        for env_id, task in STOCK_TASKS.items():
+        for env_id, task in stock_tasks().items():
             stock = by_name.get(f"robosuite {task} (OSC_POSE, variable)")
             if name.startswith(env_id) and stock:
                 ratios = (f"{rate / stock[0]:.2f}x", f"{cpu / stock[1]:.2f}x")
@@ -596,10 +613,10 @@ def run_fuzz(
 ) -> dict[str, FuzzCounts]:
     """Soak every id (or ``ids``) for ``steps`` fuzzed steps each, round-robin in chunks of ``chunk`` steps, each
     chunk in the next of :func:`fuzz_configs` (a fresh env); prints the running counts after each round."""
-    from .envs import ENVIRONMENTS, register_envs
+    from .envs import register_envs, task_cards
 
     register_envs()
-    ids = ids or [row.id for row in ENVIRONMENTS]
+    ids = ids or [card.id for card in task_cards()]
     rng = np.random.default_rng(seed)
     counts = {env_id: FuzzCounts() for env_id in ids}
     start = time.perf_counter()
@@ -634,8 +651,6 @@ def format_fuzz_table(counts: dict[str, FuzzCounts]) -> str:
 
 # -- training throughput (``--train``) -----------------------------------------------------------
 
-CONTACT_TASKS = ("impedance_gym/PegInHole-v0", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0")
-"""The robosuite contact tasks whose default training configuration ``--train`` measures."""
 TRAIN_GAINS = ("variable_kd", "fixed")
 
 
@@ -844,14 +859,14 @@ def training_rate(
 
 
 def train_bench(
-    ids: Sequence[str] = CONTACT_TASKS, gains_modes: Sequence[str] = TRAIN_GAINS, skip: int = 1500, measure: int = 3000
+    ids: Sequence[str] | None = None, gains_modes: Sequence[str] = TRAIN_GAINS, skip: int = 1500, measure: int = 3000
 ) -> list[tuple[str, str, str, TrainBench]]:
     """``(env id, gains, algo, TrainBench)`` of each task's default training configuration (its YAML's
     ``default: true``), without evaluations or checkpoints, with one env process probed in the same run."""
     from .train.config import resolve_config
 
     rows = []
-    for env_id in ids:
+    for env_id in ids or contact_tasks():
         for gains in gains_modes:
             config = resolve_config(env_id, None, gains, run={"eval_freq": 0, "checkpoint_freq": 0})
             rows.append((env_id, gains, config.algo, training_rate(config, skip, measure, probe_env=True)))
@@ -881,7 +896,7 @@ def run_train_bench(
     import os
 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    table = format_train_table(train_bench(ids or CONTACT_TASKS, gains_modes, skip, measure))
+    table = format_train_table(train_bench(ids, gains_modes, skip, measure))
     print(
         f"Training throughput of each task's default configuration (no evaluations or checkpoints), timed from the "
         f"first rollout after {skip} steps over {measure} steps; one env of the same configuration (its wrappers; "

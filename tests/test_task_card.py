@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from example_task import ENV_ID, EPISODE_STEPS, card
 
+from impedance_gym.bench import contact_tasks, fuzz_configs, stock_tasks
 from impedance_gym.envs import (
     ENVIRONMENTS,
     TaskCard,
@@ -24,6 +25,7 @@ from impedance_gym.envs import (
     task_cards,
     unregister_task,
 )
+from impedance_gym.envs.action_space import GAINS_MODES
 from impedance_gym.envs.protocol import ImpedanceTaskEnv
 from impedance_gym.eval.campaign.report import campaign_specs
 from impedance_gym.eval.oracle import OracleSettings, oracle_task
@@ -64,6 +66,13 @@ def test_a_task_is_one_file_plus_its_card(example_task: TaskCard) -> None:
     assert config.env_id == ENV_ID and config.hyperparams["n_envs"] == 16
     assert campaign_specs()["softwall_test"].env_id == ENV_ID
     assert ENV_ID not in arm_ids()  # a numpy task: no model sources to check
+    assert fuzz_configs(ENV_ID) == [{"gains": mode} for mode in GAINS_MODES]  # bench's soak knows it as numpy
+    assert ENV_ID not in stock_tasks() and ENV_ID not in contact_tasks()
+
+
+def test_the_benchmarks_read_the_shipped_cards() -> None:
+    assert stock_tasks() == {"impedance_gym/Door-v0": "Door", "impedance_gym/Wipe-v0": "Wipe"}
+    assert set(contact_tasks()) == {"impedance_gym/PegInHole-v0", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0"}
 
 
 def test_unregistering_removes_the_task_everywhere(tmp_path: Path) -> None:
