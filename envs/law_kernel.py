@@ -261,7 +261,7 @@ def _ccall(typingctx, function, arguments):
 
 
 @intrinsic
-def _ccall_double(typingctx, function, arguments):
+def ccall_double(typingctx, function, arguments):
     """As :func:`_ccall`, for a C function returning a double."""
     signature = types.float64(function, arguments)
 
@@ -355,7 +355,7 @@ NATIVE_FUNCTIONS = (
     "mj_fullM", "mj_jacSite", "mj_jacDot", "mj_objectAcceleration", "mj_objectVelocity", "cblas_dgemv", "cblas_ddot",
     "np.tanh float64 loop", "its data",
 )  # fmt: skip
-_FULL_M, _JAC_SITE, _JAC_DOT, _OBJECT_ACCELERATION, _OBJECT_VELOCITY, _DGEMV, _DDOT, _TANH, _TANH_DATA = range(9)
+_FULL_M, _JAC_SITE, _JAC_DOT, _OBJECT_ACCELERATION, _OBJECT_VELOCITY, _DGEMV, DDOT, _TANH, _TANH_DATA = range(9)
 FUNCTIONS_SIZE = len(NATIVE_FUNCTIONS)
 _CBLAS_ROW_MAJOR, _CBLAS_NO_TRANS = 101, 111
 _MJOBJ_XBODY = 2
@@ -516,7 +516,7 @@ def _feedback_law_contact(
     for b in range(1, tool_ids.shape[0]):
         for i in range(3):
             total[i] += cfrc_ext[tool_ids[b], 3 + i]
-    force = math.sqrt(_ccall_double(functions[_DDOT], (np.int64(3), total.ctypes.data, np.int64(1),
+    force = math.sqrt(ccall_double(functions[DDOT], (np.int64(3), total.ctypes.data, np.int64(1),
                                                         total.ctypes.data, np.int64(1))))  # fmt: skip
     if force > contact[0] or force != force:  # NaN is kept: a diverged step must show
         contact[0] = force

@@ -22,12 +22,12 @@ import mujoco
 import numba
 import numpy as np
 
-from ..law_kernel import _DDOT, _ccall_double, native_functions
+from ..law_kernel import DDOT, ccall_double, native_functions
 
 
 @numba.njit(cache=True, inline="always")
 def _dot(ddot, a, b) -> float:
-    return _ccall_double(ddot, (np.int64(a.shape[0]), a.ctypes.data, np.int64(1), b.ctypes.data, np.int64(1)))
+    return ccall_double(ddot, (np.int64(a.shape[0]), a.ctypes.data, np.int64(1), b.ctypes.data, np.int64(1)))
 
 
 @numba.njit(cache=True, inline="always")
@@ -83,7 +83,7 @@ def install(env: Any) -> bool:
     functions = native_functions()
     if functions is None:
         return False
-    ddot = int(functions[_DDOT])
+    ddot = int(functions[DDOT])
     model, data = env.sim.model._model, env.sim.data._data
     markers = list(env.model.mujoco_arena.markers)
     marker_bodies = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, m.root_body) for m in markers])
