@@ -49,6 +49,7 @@ $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install -e ".[$(EXTRAS)]"
+	$(BIN)/impedance-gym compile  # numba's on-disk cache of the compiled kernels (else the first env step pays ~40 s)
 	@touch $@
 
 venv: $(STAMP)

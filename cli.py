@@ -142,6 +142,13 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compile(args: argparse.Namespace) -> int:
+    from .envs.warm_up import warm_up
+
+    print(f"compiled kernels cached in {warm_up():.0f} s")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from .bench import (
         format_fuzz_table,
@@ -730,6 +737,13 @@ def build_parser() -> argparse.ArgumentParser:
         "the first is also run without feedback",
     )
     demo.set_defaults(handler=_demo)
+
+    compile_ = commands.add_parser(
+        "compile",
+        help="compile the numba kernels into their on-disk cache (make venv runs it; else the first env step of a "
+        "fresh checkout pays about 40 s)",
+    )
+    compile_.set_defaults(handler=_compile)
 
     bench = commands.add_parser("bench", help="benchmarks (every part when no part is named)")
     bench.add_argument(

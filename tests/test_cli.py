@@ -21,7 +21,7 @@ def test_help_lists_every_subcommand():
     help_text = build_parser().format_help()
     # the subcommand rows ("    eval    compare learned gains ..."), not words such as "evaluate" in the prose
     listed = re.findall(r"^ {4}([\w-]+)(?: {2,}\S|\n {10,}\S)", help_text, flags=re.MULTILINE)
-    assert listed == ["demo", "bench", "train", "eval", "oracle", "campaign-report", "campaign", "paired",
+    assert listed == ["demo", "compile", "bench", "train", "eval", "oracle", "campaign-report", "campaign", "paired",
                       "physics-check", "noise-probe", "curves", "gain-limits"]  # fmt: skip
 
 

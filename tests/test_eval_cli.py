@@ -160,6 +160,7 @@ def test_eval_cli_without_anything_to_evaluate_fails(tmp_path):
     assert "give --agents, --baseline and/or --oracle" in result.stderr
 
 
+@pytest.mark.slow  # a CLI subprocess run (about 3 s): the slow tier's
 def test_eval_cli_with_an_unreadable_oracle_run_fails_before_writing(tmp_path):
     result = run_cli("eval", "--env", UNIT_MASS, "--oracle", str(tmp_path / "none"), "--out", str(tmp_path / "x"))
     assert result.returncode == 2 and not (tmp_path / "x").exists()

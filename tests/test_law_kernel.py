@@ -166,3 +166,17 @@ def test_compiled_physics_step_is_not_used_where_it_does_not_apply():
         env = gym.make("impedance_gym/Reach-v0", **kwargs)
         assert env.unwrapped.arm._compiled is None, kwargs
         env.close()
+
+
+@pytest.mark.slow
+def test_impedance_gym_compile_fills_the_on_disk_cache_of_every_kernel():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    run = subprocess.run([sys.executable, "-m", "impedance_gym.cli", "compile"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith("compiled kernels cached in ")
+    cached = {path.name.split("-")[0] for path in root.glob("envs/**/__pycache__/*.nbi")}
+    assert {"law_kernel.physics_step", "law_kernel.cartesian_physics_step", "wipe_markers.active_markers"} <= cached
