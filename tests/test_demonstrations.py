@@ -103,6 +103,7 @@ def test_bad_episode_counts_are_refused(episodes: object, seeds: list[int]) -> N
         collect_demonstrations(gym.make(UNIT_MASS_V1), episodes, seeds)  # type: ignore[arg-type]
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_a_training_run_starts_with_the_demonstrations_in_its_buffer(tmp_path) -> None:
     from stable_baselines3.common.save_util import load_from_pkl
 

@@ -144,6 +144,7 @@ def test_scripted_policy_opens_the_door_within_40_steps_in_other_seeds(env, seed
     assert infos[-1]["hinge_angle"] > SUCCESS_ANGLE and infos[-1]["is_success"]
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_pulling_on_past_the_stop_costs_force_only_with_stiff_gains():
     """A straight pull ignores the arc and the hinge stop: an unbounded stiff spring makes contact force of it,
     a soft one bounded at 5 N complies. (Before issue 10 a fixed 5 cm virtual-target bound did the bounding,

@@ -161,6 +161,7 @@ def test_async_vector_env_steps():
     envs.close()
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_reach_works_on_another_arm():
     env = gym.make("impedance_gym/Reach-v0", robot="Sawyer")
     env.reset(seed=0)

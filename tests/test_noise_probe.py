@@ -44,6 +44,7 @@ def test_bad_arguments_raise_before_an_env_is_built(kwargs: dict, match: str) ->
         probe("impedance_gym/NoSuchTask-v0", **args)
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_command_line_prints_one_row_per_cell(capsys: pytest.CaptureFixture) -> None:
     argv = ["--env", ENV_ID, "--gains", "fixed", "--std", "0", "0.3", "--on", "trajectory", "--episodes", "1"]
     assert main(["noise-probe", *argv]) == 0

@@ -54,6 +54,7 @@ def _verdict(found, label, metric):
     return next(v for v in found if v.schedule == label and v.metric == metric)
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_known_schedule_beats_a_stiff_fixed_gain_and_the_oracle_says_gap(env):
     # The scripted goal lies F_mid / K* past the surface estimate, K* the stiffness in force. Held at K* = 3000 N/m
     # that is 3.3 mm, so the force is in the 8-12 N band only if the estimate is within 0.67 mm of the surface

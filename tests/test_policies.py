@@ -69,6 +69,7 @@ def test_no_baseline_for_a_foreign_env_is_a_typed_error():
         scripted_policy(env)
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_unit_mass_baseline_beats_random_and_sometimes_succeeds(unit_mass):
     baseline = run_episodes(scripted_policy(unit_mass), unit_mass, n_episodes=20, seed=100)
     random = run_episodes(RandomPolicy(unit_mass.action_space), unit_mass, n_episodes=20, seed=100)

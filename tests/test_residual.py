@@ -126,6 +126,7 @@ def test_the_contact_task_baselines_act_validly(env_id):
     env.close()
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_the_zero_residual_td3_policy_starts_at_the_baseline_and_can_learn(pair):
     import torch
     from stable_baselines3 import TD3

@@ -61,6 +61,7 @@ def press_table(inertia, inertia_floor):
     return np.array(forces), arm
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_light_inertia_chatters_on_a_stiff_contact_and_the_floor_stops_it():
     """Lambda_zz is about 48 kg here: M* = 5 kg (rho ~ 10) chatters, the floored M* presses steadily.
 

@@ -526,6 +526,7 @@ def test_stiff_fixed_gains_overshoot_the_force_when_they_enter_fast():
     assert result["over_limit"] >= 0.4
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_compliant_fixed_gains_are_slow_or_miss_the_band():
     slow = evaluate(make(gains="fixed", fixed_gains={"K": 30.0}), fixed_gain_press, SEEDS, creep=0.01)
     assert slow["over_limit"] == 0.0 and slow["first_in_band"] >= 25
@@ -536,6 +537,7 @@ def test_compliant_fixed_gains_are_slow_or_miss_the_band():
     assert miss["success"] == 0.0 and miss["first_in_band"] == math.inf
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_a_gain_schedule_enters_fast_and_holds_the_band():
     env = make()
     schedule = evaluate(env, gain_schedule, SEEDS)

@@ -189,6 +189,7 @@ def test_sensor_reads_the_contact_force_while_pressing(env):
     np.testing.assert_allclose(measured[3:], truth[3:], atol=0.01)
 
 
+@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_scripted_raster_wipes_some_markers(env):
     env.reset(seed=1)
     policy = WipeSweep(env, "raster")
