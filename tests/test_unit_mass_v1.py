@@ -181,7 +181,11 @@ def test_the_hand_schedule_beats_soft_and_stiff_fixed_gains_for_the_predicted_re
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{}, {"gains": "fixed", "fixed_gains": {"K": 3000.0, "damping_ratio": 2.0}}, {"force_noise": 0.3}],
+    [
+        {},
+        pytest.param({"gains": "fixed", "fixed_gains": {"K": 3000.0, "damping_ratio": 2.0}}, marks=pytest.mark.slow),
+        pytest.param({"force_noise": 0.3}, marks=pytest.mark.slow),
+    ],  # the default in the fast tier, the variants (about 1.5 s each) in the slow one
 )
 def test_body_i_of_the_vector_env_is_a_single_env_seeded_seed_plus_i_bit_for_bit(kwargs):
     """Observations, rewards, flags and v1's info of every body equal a single env's exactly, across autoresets

@@ -36,9 +36,14 @@ def actions(rng, n, size):
     "kwargs",
     [
         {},
-        {"gains": "fixed"},
-        {"gains": "variable_full", "force_noise": 0.5, "gain_rate_limit": {"K": 0.7, "M": 0.5}},
-        {"gains": "variable_k", "terminate_on_force_limit": False, "surface_noise": 0.0},
+        pytest.param({"gains": "fixed"}, marks=pytest.mark.slow),  # the variants (about 1 s each): the slow tier
+        pytest.param(
+            {"gains": "variable_full", "force_noise": 0.5, "gain_rate_limit": {"K": 0.7, "M": 0.5}},
+            marks=pytest.mark.slow,
+        ),
+        pytest.param(
+            {"gains": "variable_k", "terminate_on_force_limit": False, "surface_noise": 0.0}, marks=pytest.mark.slow
+        ),
     ],
 )
 def test_body_i_is_a_single_env_seeded_seed_plus_i_bit_for_bit(kwargs):
