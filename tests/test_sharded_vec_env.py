@@ -34,7 +34,8 @@ def test_shard_bounds_split_evenly_and_reject_bad_process_counts():
             shard_bounds(4, processes)
 
 
-@pytest.mark.parametrize("processes", [2, pytest.param(3, marks=pytest.mark.slow)])  # 3: two more workers
+@pytest.mark.slow  # worker processes (about 2.3 s at 2): the slow tier
+@pytest.mark.parametrize("processes", [2, 3])
 def test_steps_match_a_dummy_vec_env_through_resets(processes):
     reference, sharded = DummyVecEnv(short_episodes(5)), ShardedVecEnv(short_episodes(5), processes=processes)
     try:

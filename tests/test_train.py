@@ -256,6 +256,7 @@ def test_vector_vec_env_needs_a_vector_entry_point_and_no_env_wrapper():
         )
 
 
+@pytest.mark.slow  # a learning run: the slow tier (make test-all)
 def test_unit_mass_trains_on_its_batched_vector_env(tmp_path):
     run = {"eval_freq": 1024, "n_eval_episodes": 2, "checkpoint_freq": 0}
     config = resolve_config(UNIT_MASS, steps=2048, hyperparams={"n_epochs": 1}, run=run)

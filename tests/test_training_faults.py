@@ -221,6 +221,7 @@ def test_ppo_on_a_robosuite_env_survives_nan_velocities():
     assert_parameters_finite(model)
 
 
+@pytest.mark.slow  # a learning run: the slow tier (make test-all)
 def test_sac_on_unit_mass_survives_a_nan_state():
     faults = (30,)
     model, recorder = run_sb3(
