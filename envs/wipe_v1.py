@@ -99,7 +99,7 @@ Wipe-v0's, with these defaults changed or added:
 - ``in_band_fraction``: default 0.7, in [0, 1].
 
 ## Oracle (issue 12)
-Measured with ``impedance-gym oracle`` (``eval/oracle.py``: the scripted trajectory
+Measured with ``impedance-gym oracle`` (``eval/oracle/``: the scripted trajectory
 unchanged, gains mode ``variable_kd``; n = 50 evaluation episodes, the same for
 every row and seen by no choice)::
 
