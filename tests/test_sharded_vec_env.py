@@ -67,7 +67,6 @@ def test_steps_match_a_dummy_vec_env_through_resets(processes):
         sharded.close()
 
 
-@pytest.mark.slow  # over a second of CPU: the slow tier (make test-all)
 def test_per_env_calls_reach_the_env_they_name():
     venv = ShardedVecEnv(short_episodes(4), processes=2)
     try:
