@@ -11,8 +11,8 @@ in one run:
   CPU-second, after a warm-up call (JAX compiles its fused update there);
 * their ratio: the UTD at which the learner would keep up (``>= 1`` meets issue 24's target).
 
-Candidates are :class:`LearnerCandidate` rows; libraries that are not installed (sbx needs JAX, the
-``fast`` extra) are reported as missing, not skipped silently.
+Candidates are :class:`LearnerCandidate` rows; libraries that are not installed (sbx, SB3's API in JAX:
+``pip install sbx-rl``, not a dependency yet) are reported as missing, not skipped silently.
 """
 
 from __future__ import annotations
