@@ -169,6 +169,8 @@ class TaskCard:
 
 
 _CARDS: dict[str, TaskCard] = {}
+_CLASS_CARDS: dict[type, TaskCard | None] = {}
+""":func:`card_of_class`'s answers (UnitMass asks at every step), cleared whenever a card comes or goes."""
 
 
 def register_task(card: TaskCard) -> TaskCard:
@@ -192,6 +194,7 @@ def register_task(card: TaskCard) -> TaskCard:
             raise TaskCardError(f"campaign {campaign.name!r} of {card.id} is already {taken[campaign.name]}'s")
     _register_with_gymnasium(card)
     _CARDS[card.id] = card
+    _CLASS_CARDS.clear()
     return card
 
 
@@ -205,6 +208,7 @@ def unregister_task(env_id: str) -> None:
 
     task_card(env_id)
     del _CARDS[env_id]
+    _CLASS_CARDS.clear()
     gymnasium.registry.pop(env_id, None)
 
 
@@ -239,11 +243,13 @@ def campaigns() -> Iterator[tuple[TaskCard, CampaignCard]]:
 
 def card_of_class(env_class: type) -> TaskCard | None:
     """The card whose entry point is ``env_class`` or the nearest of its bases (None if no card names one)."""
-    for cls in env_class.__mro__:
-        for card in _CARDS.values():
-            if card.entry_point == f"{cls.__module__}:{cls.__qualname__}":
-                return card
-    return None
+    if env_class not in _CLASS_CARDS:
+        by_entry_point: dict[str, TaskCard] = {}
+        for card in _CARDS.values():  # the first card of an entry point wins, in registration order
+            by_entry_point.setdefault(card.entry_point, card)
+        names = (f"{cls.__module__}:{cls.__qualname__}" for cls in env_class.__mro__)
+        _CLASS_CARDS[env_class] = next((by_entry_point[n] for n in names if n in by_entry_point), None)
+    return _CLASS_CARDS[env_class]
 
 
 EPISODE_LENGTH_WRAPPER = "impedance_gym.envs.episode_length:EpisodeLength"

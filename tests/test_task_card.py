@@ -12,7 +12,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from example_task import ENV_ID, EPISODE_STEPS, card
+from example_task import ENV_ID, EPISODE_STEPS, SoftWallEnv, card
 
 from impedance_gym.bench import contact_tasks, fuzz_configs, stock_tasks
 from impedance_gym.envs import (
@@ -21,6 +21,7 @@ from impedance_gym.envs import (
     TaskCardError,
     UnknownTaskError,
     register_task,
+    registered_episode_steps,
     task_card,
     task_cards,
     unregister_task,
@@ -77,7 +78,9 @@ def test_the_benchmarks_read_the_shipped_cards() -> None:
 
 def test_unregistering_removes_the_task_everywhere(tmp_path: Path) -> None:
     register_task(card(str(tmp_path)))
+    assert registered_episode_steps(SoftWallEnv) == EPISODE_STEPS
     unregister_task(ENV_ID)
+    assert registered_episode_steps(SoftWallEnv) == 60  # its base's card, UnitMass-v0, again
     assert ENV_ID not in gym.registry and ENV_ID not in env_ids() and "softwall_test" not in campaign_specs()
     with pytest.raises(OracleUnknownTask, match="unknown contact task"):
         oracle_task(ENV_ID)
