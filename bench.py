@@ -411,6 +411,7 @@ def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) 
 
     from .envs import impedance_arm, register_envs, robosuite_env
     from .envs.action_space import ActionLayout
+    from .train.learner_bench import step_randomly
 
     register_envs()
     clock = time.process_time_ns
@@ -466,19 +467,11 @@ def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) 
             setattr(sim_env, name, timed(category, getattr(sim_env, name)))  # instance attributes: gone with the env
         rng = np.random.default_rng(seed)
         env.reset(seed=seed)
-        low, high = env.action_space.low, env.action_space.high
-
-        def run(count: int) -> None:
-            for _ in range(count):
-                _, _, terminated, truncated, _ = env.step(rng.uniform(low, high))
-                if terminated or truncated:
-                    env.reset()
-
-        run(20)
+        step_randomly(env, rng, 20)
         for key in totals:
             totals[key] = 0
         start = clock()
-        run(steps)
+        step_randomly(env, rng, steps)
         total = clock() - start
         env.close()
     finally:

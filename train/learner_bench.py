@@ -81,6 +81,15 @@ class LearnerRow:
         return self.updates_per_second / self.env_steps_per_second
 
 
+def step_randomly(env: Any, rng: np.random.Generator, steps: int) -> None:
+    """``steps`` steps of ``env`` under uniform actions from ``rng`` within its bounds, resetting at episode ends."""
+    low, high = env.action_space.low, env.action_space.high
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(rng.uniform(low, high))
+        if terminated or truncated:
+            env.reset()
+
+
 def env_rate(env_id: str, gains: str = "variable_kd", steps: int = 300, seed: int = 0) -> float:
     """Env steps per CPU-second of ``gym.make(env_id, gains=gains)`` under seeded uniform actions (after 20
     untimed steps)."""
@@ -89,18 +98,9 @@ def env_rate(env_id: str, gains: str = "variable_kd", steps: int = 300, seed: in
     env = gym.make(env_id, gains=gains)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
-    env.action_space.seed(seed)
-    low, high = env.action_space.low, env.action_space.high
-
-    def run(n: int) -> None:
-        for _ in range(n):
-            _, _, terminated, truncated, _ = env.step(rng.uniform(low, high))
-            if terminated or truncated:
-                env.reset()
-
-    run(20)
+    step_randomly(env, rng, 20)
     start = time.process_time()
-    run(steps)
+    step_randomly(env, rng, steps)
     elapsed = time.process_time() - start
     env.close()
     return steps / elapsed
