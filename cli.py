@@ -170,13 +170,13 @@ def _bench(args: argparse.Namespace) -> int:
     if args.profile:
         run_profile(ids=args.ids, steps=args.steps if args.steps != 100 else 300)
         return 0
+    everything = not (args.controller or args.envs or args.train or args.vector)
     if args.learner:  # not part of "everything": it takes minutes (sbx compiles its updates)
         from .train.learner_bench import run_learner_bench
 
         run_learner_bench(ids=args.ids, env_steps=args.steps * 3)
-        if not (args.controller or args.envs or args.train or args.vector):
+        if everything:
             return 0
-    everything = not (args.controller or args.envs or args.train or args.vector)
     if args.controller or everything:
         run_controller_bench(repeats=args.repeats, batches=args.batches)
     if args.envs or everything:
