@@ -41,4 +41,17 @@ def warm_up(steps: int = 2) -> float:
             for _ in range(steps):
                 env.step(rng.uniform(-1.0, 1.0, env.action_space.shape))
             env.close()
+    _compile_marker_kernel()  # random steps rarely touch Wipe's table, where robosuite first asks for it
     return time.perf_counter() - started
+
+
+def _compile_marker_kernel() -> None:
+    """Call Wipe's marker kernel once with the argument types its runtime calls have (``install``)."""
+    import numpy as np
+
+    from .law_kernel import DDOT, native_functions
+    from .scenes.wipe_markers import active_markers
+
+    functions = native_functions()
+    if functions is not None:  # without numpy's cblas_ddot the kernel is never installed
+        active_markers(int(functions[DDOT]), np.eye(4, 3), np.zeros((1, 3)), np.zeros(1, dtype=np.int64))

@@ -169,14 +169,16 @@ def test_compiled_physics_step_is_not_used_where_it_does_not_apply():
 
 
 @pytest.mark.slow
-def test_impedance_gym_compile_fills_the_on_disk_cache_of_every_kernel():
+def test_impedance_gym_compile_fills_the_on_disk_cache_of_every_kernel(tmp_path):
+    import os
     import subprocess
     import sys
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
-    run = subprocess.run([sys.executable, "-m", "impedance_gym.cli", "compile"], capture_output=True, text=True)
+    # A cache folder of the test's own: the package's __pycache__ may already hold the kernels (make venv).
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    command = [sys.executable, "-m", "impedance_gym.cli", "compile"]
+    run = subprocess.run(command, capture_output=True, text=True, env=env)
     assert run.returncode == 0, run.stderr
     assert run.stdout.startswith("compiled kernels cached in ")
-    cached = {path.name.split("-")[0] for path in root.glob("envs/**/__pycache__/*.nbi")}
+    cached = {path.name.split("-")[0] for path in tmp_path.rglob("*.nbi")}
     assert {"law_kernel.physics_step", "law_kernel.cartesian_physics_step", "wipe_markers.active_markers"} <= cached
