@@ -74,13 +74,18 @@ system-deps:
 		echo "system-deps: warning: libosmesa6 missing and no root; rendering will not work" >&2; \
 	fi
 
+# --rootdir=tests: the checkout's root is the package (it has an __init__.py), and pytest imports a package's
+# __init__.py under its folder's name; a clone in a folder whose name is no module name (mktemp's tmp.XXXX)
+# then failed every test at collection. Rooted at tests/, nothing above it is collected.
+PYTEST := $(BIN)/pytest --rootdir=tests
+
 test: venv system-deps
 	$(BIN)/ruff check .
-	$(BIN)/pytest -q -n $(PYTEST_WORKERS) -m "not slow"
+	$(PYTEST) -q -n $(PYTEST_WORKERS) -m "not slow"
 
 # The slow tier needs the ray extra: its Ray launcher test runs two small jobs on a local Ray instance.
 test-slow: venv-ray system-deps
-	IMPEDANCE_GYM_REQUIRE_RAY=1 $(BIN)/pytest -q -n $(PYTEST_WORKERS) -m slow
+	IMPEDANCE_GYM_REQUIRE_RAY=1 $(PYTEST) -q -n $(PYTEST_WORKERS) -m slow
 
 test-all: test test-slow
 
