@@ -12,6 +12,7 @@ from .task_card import GROUP_NAMES_UNIT_MASS, CampaignCard, OracleCard, TaskCard
 
 _SCRIPTED = "impedance_gym.policies.scripted"
 _SCHEDULES = "impedance_gym.policies.schedules"
+_FORCE_AWARE = "impedance_gym.policies.force_aware"
 _MODES = ("variable_kd", "variable_full", "fixed")
 
 
@@ -28,6 +29,7 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
         backend="numpy",
         vector_entry_point="impedance_gym.envs.unit_mass_v0_vector:UnitMassVectorEnv",
         scripted_policy=f"{_SCRIPTED}:UnitMassApproachPress",
+        force_aware_trajectory=f"{_FORCE_AWARE}:UnitMassGuardedAdmittance",
         hand_schedule=f"{_SCHEDULES}:unit_mass_hand",
         oracle=OracleCard(
             "success", ("success", "time_to_success", "peak_force"), (2.0, 25.0), 1.0, GROUP_NAMES_UNIT_MASS
@@ -51,6 +53,7 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
         backend="numpy",
         vector_entry_point="impedance_gym.envs.unit_mass_v1_vector:UnitMassV1VectorEnv",
         scripted_policy=f"{_SCRIPTED}:UnitMassGuardedPress",
+        force_aware_trajectory=f"{_FORCE_AWARE}:UnitMassGuardedAdmittance",
         hand_schedule=f"{_SCHEDULES}:unit_mass_v1_hand",
         oracle=OracleCard(
             "success", ("success", "time_to_success", "peak_force"), (2.0, 25.0), 0.5, GROUP_NAMES_UNIT_MASS
@@ -93,6 +96,7 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
         max_episode_steps=200,
         backend="robosuite",
         scripted_policy=f"{_SCRIPTED}:WipeSweep",
+        force_aware_trajectory=f"{_FORCE_AWARE}:WipeGuardedAdmittance",
         hand_schedule=f"{_SCHEDULES}:wipe_hand",
         oracle=OracleCard("success", ("success", "force_rmse", "peak_force"), (3.0, 40.0), 3.0),
         stock_robosuite_env="Wipe",
@@ -105,6 +109,7 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
         max_episode_steps=200,
         backend="robosuite",
         scripted_policy=f"{_SCRIPTED}:WipeNominalSweep",
+        force_aware_trajectory=f"{_FORCE_AWARE}:WipeGuardedAdmittance",
         hand_schedule=f"{_SCHEDULES}:wipe_v1_hand",
         oracle=OracleCard(
             "success",
@@ -130,6 +135,7 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
         max_episode_steps=100,
         backend="robosuite",
         scripted_policy=f"{_SCRIPTED}:PegAlignAndDescend",
+        force_aware_trajectory=f"{_FORCE_AWARE}:PegGuardedInsert",
         hand_schedule=f"{_SCHEDULES}:peg_hand",
         oracle=OracleCard("success", ("success", "peak_force", "time_to_success"), (3.0, 60.0), 3.0),
         bench_train=True,
@@ -141,6 +147,7 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
         max_episode_steps=170,
         backend="robosuite",
         scripted_policy=f"{_SCRIPTED}:PegAlignAndDescendV1",
+        force_aware_trajectory=f"{_FORCE_AWARE}:PegGuardedInsert",
         hand_schedule=f"{_SCHEDULES}:peg_v1_hand",
         oracle=OracleCard("success", ("success", "peak_force", "time_to_success"), (10.0, 80.0), 3.0),
         campaigns=(

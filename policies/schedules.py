@@ -249,17 +249,29 @@ class ScheduledPolicy:
         schedule: a :class:`PhaseSchedule` (or anything called with the observation that returns per-axis
             ``{"K", "damping_ratio", "M"}``, and has ``reset()``).
         baseline_kwargs: passed to the baseline's class.
+        baseline: the trajectory: None (the card's scripted baseline), ``"force_aware"`` (the card's
+            force-aware trajectory family, :func:`~.force_aware.force_aware_policy`, ``baseline_kwargs`` its
+            params, checked against its ``SEARCH_SPACE``), or a ScriptedPolicy subclass (built as
+            ``baseline(env, **baseline_kwargs)``; checked the same way if it has a ``SEARCH_SPACE``).
 
     Raises:
-        ScheduleError: the env is in gains mode ``fixed`` (there is no gain slice to schedule).
+        ScheduleError: the env is in gains mode ``fixed`` (there is no gain slice to schedule), or ``baseline`` is
+            another string.
         NoScriptedPolicyError: no baseline for the env's id.
+        ForceAwareError: (``baseline="force_aware"``) no family on the card, no SEARCH_SPACE, a bad param.
     """
 
-    def __init__(self, env: gym.Env, schedule: Any, baseline_kwargs: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        schedule: Any,
+        baseline_kwargs: Mapping[str, Any] | None = None,
+        baseline: type | str | None = None,
+    ) -> None:
         self.layout: ActionLayout = env.unwrapped.layout
         if self.layout.mode == "fixed":
             raise ScheduleError("a gain schedule needs a variable gains mode, got gains='fixed'")
-        self.baseline = scripted_policy(env, **dict(baseline_kwargs or {}))
+        self.baseline = _baseline(env, baseline, dict(baseline_kwargs or {}))
         self.schedule = schedule
         self._decoded = self.layout.variable_gains
 
@@ -278,6 +290,21 @@ class ScheduledPolicy:
             if name != "trajectory":
                 out[where] = encoded[where]
         return out.astype(np.float32), None
+
+
+def _baseline(env: gym.Env, baseline: type | str | None, kwargs: dict[str, Any]) -> Any:
+    """The trajectory policy of :class:`ScheduledPolicy` (see its ``baseline`` argument)."""
+    if baseline is None:
+        return scripted_policy(env, **kwargs)
+    from .force_aware import build_trajectory, force_aware_policy
+
+    if isinstance(baseline, str):
+        if baseline != "force_aware":
+            raise ScheduleError(f"baseline must be None, 'force_aware' or a ScriptedPolicy class, got {baseline!r}")
+        return force_aware_policy(env, **kwargs)
+    if getattr(baseline, "SEARCH_SPACE", None) is not None:
+        return build_trajectory(baseline, env, **kwargs)
+    return baseline(env, **kwargs)
 
 
 def unit_mass_hand(env: gym.Env) -> ScheduleParams:
