@@ -201,6 +201,23 @@ def admittance_step(force: float, approach: float, threshold: float, gain: float
     return min(step, approach) if force < threshold else step
 
 
+class ForceFilter:
+    """A first-order low-pass of the force the admittance acts on: ``F_f <- a F_f + (1 - a) F`` per policy step
+    (``a = 0``: the raw reading). A contact that rings faster than the policy (a heavy tool bouncing on a stiff
+    table) otherwise drives the admittance into a limit cycle; the latch on first contact reads the raw force."""
+
+    def __init__(self, weight: float) -> None:
+        self.weight = float(weight)
+        self.value: float | None = None
+
+    def reset(self) -> None:
+        self.value = None
+
+    def __call__(self, force: float) -> float:
+        self.value = force if self.value is None else self.weight * self.value + (1.0 - self.weight) * force
+        return self.value
+
+
 # -- a generic Cartesian arm family ---------------------------------------------------------------------------------
 class GuardedAdmittanceArm(ScriptedPolicy):
     """A Cartesian arm: a guarded approach along ``APPROACH_AXIS`` (world frame, default down), then admittance on
@@ -217,6 +234,7 @@ class GuardedAdmittanceArm(ScriptedPolicy):
         admittance_gain: target move per N of force error per step, m/N.
         force_ref: the force regulated in contact, N.
         max_speed: the largest target speed in contact, m/s.
+        force_filter: weight ``a`` of :class:`ForceFilter` on the force the admittance reads, in [0, 1).
     """
 
     APPROACH_AXIS: ClassVar[tuple[float, float, float]] = (0.0, 0.0, -1.0)
@@ -226,11 +244,14 @@ class GuardedAdmittanceArm(ScriptedPolicy):
         "admittance_gain": (1e-6, 1e-3, "log"),
         "force_ref": (1.0, 60.0, "log"),
         "max_speed": (0.005, 0.2, "log"),
+        "force_filter": (0.0, 0.9),
     }
 
     def __init__(self, env: gym.Env, approach_speed: float = 0.02, contact_threshold: float = 3.0,
-                 admittance_gain: float = 3e-5, force_ref: float = 10.0, max_speed: float = 0.04) -> None:  # fmt: skip
+                 admittance_gain: float = 3e-5, force_ref: float = 10.0, max_speed: float = 0.04,
+                 force_filter: float = 0.0) -> None:  # fmt: skip
         super().__init__(env)
+        self.filter = ForceFilter(force_filter)
         if getattr(self.unwrapped, "space_name", None) != "cartesian":
             raise ValueError(f"{type(self).__name__} needs space='cartesian'")
         self.approach_speed, self.contact_threshold = float(approach_speed), float(contact_threshold)
@@ -247,6 +268,7 @@ class GuardedAdmittanceArm(ScriptedPolicy):
     def reset(self) -> None:
         self.approaching = False
         self.in_contact = False
+        self.filter.reset()
 
     def axis_force(self, obs: np.ndarray) -> float:
         """The F/T force along the approach axis, N."""
@@ -270,8 +292,8 @@ class GuardedAdmittanceArm(ScriptedPolicy):
         approach = self.approach_speed * self.dt
         if not self.in_contact:
             return approach
-        return admittance_step(force, approach, self.contact_threshold, self.admittance_gain, self.force_ref,
-                               self.max_speed * self.dt)  # fmt: skip
+        return admittance_step(self.filter(force), approach, self.contact_threshold, self.admittance_gain,
+                               self.force_ref, self.max_speed * self.dt)  # fmt: skip
 
     def action(self, obs: np.ndarray) -> np.ndarray:
         force = self.axis_force(obs)
@@ -295,8 +317,9 @@ class PegGuardedInsert(GuardedAdmittanceArm):
 
     Args:
         env: a PegInHole env, Cartesian space.
-        approach_speed, contact_threshold, admittance_gain, force_ref, max_speed: as :class:`GuardedAdmittanceArm`
-            (searched; defaults: 1 cm/s, 3 N, 1e-5 m/N, 42 N (v1's seat-to-break window's middle), 2 cm/s).
+        approach_speed, contact_threshold, admittance_gain, force_ref, max_speed, force_filter: as
+            :class:`GuardedAdmittanceArm`
+            (searched; defaults: 1 cm/s, 3 N, 1e-4 m/N, 42 N (v1's seat-to-break window's middle), 2 cm/s).
         descent_rate: the fast descent above ``slow_zone``, m per step.
         slow_zone: where the guarded descent starts, m above the observed top (v1: 3 mm above the highest top).
         align_tolerance: m; align_steps: the most steps spent aligning.
@@ -308,13 +331,14 @@ class PegGuardedInsert(GuardedAdmittanceArm):
         "admittance_gain": (1e-6, 2e-4, "log"),
         "force_ref": (10.0, 58.0),
         "max_speed": (0.002, 0.1, "log"),
+        "force_filter": (0.0, 0.9),
     }
 
     def __init__(self, env: gym.Env, approach_speed: float = 0.01, contact_threshold: float = 3.0,
-                 admittance_gain: float = 1e-5, force_ref: float = 42.0, max_speed: float = 0.02,
-                 descent_rate: float = 0.0075, slow_zone: float = 0.013, align_tolerance: float = 0.001,
-                 align_steps: int = 30) -> None:  # fmt: skip
-        super().__init__(env, approach_speed, contact_threshold, admittance_gain, force_ref, max_speed)
+                 admittance_gain: float = 1e-4, force_ref: float = 42.0, max_speed: float = 0.02,
+                 force_filter: float = 0.0, descent_rate: float = 0.0075, slow_zone: float = 0.013,
+                 align_tolerance: float = 0.001, align_steps: int = 30) -> None:  # fmt: skip
+        super().__init__(env, approach_speed, contact_threshold, admittance_gain, force_ref, max_speed, force_filter)
         base = self.unwrapped
         self.task_slice = base.observation_layout["task"]
         self.task_entries = base.task_observation_layout.slices()
@@ -347,9 +371,12 @@ class PegGuardedInsert(GuardedAdmittanceArm):
         move = np.zeros(3)
         if self.descending:
             move[2] = -self.descent_rate
+            if self.in_contact:  # the chamfer and the lateral compliance centre the peg from here
+                return move
+            self.bias += 0.3 * to_hole[:2]  # keep aligning on the way down: a frozen target drifts (joint friction)
         else:
-            move[:2] = to_hole[:2] + self.bias - offset[:2]
             move[2] = -offset[2]
+        move[:2] = to_hole[:2] + self.bias - offset[:2]
         return move
 
     def turn(self, obs: np.ndarray) -> np.ndarray:
@@ -369,20 +396,23 @@ class WipeGuardedAdmittance(WipeNominalSweep):
         approach_speed: landing speed below ``slow_height``, m/s.
         contact_threshold: normal force that counts as landed, N.
         admittance_gain: m/N per step; force_ref: N (Wipe's band middle 10 N); max_speed: m/s, in contact.
+        force_filter: as :class:`GuardedAdmittanceArm`.
         mode, speed, slow_height: as :class:`~.scripted.WipeNominalSweep`.
     """
 
     SEARCH_SPACE: ClassVar[Mapping[str, tuple]] = {
         "approach_speed": (0.005, 0.08, "log"),
         "contact_threshold": (0.5, 5.0, "log"),
-        "admittance_gain": (1e-6, 5e-4, "log"),
+        "admittance_gain": (1e-6, 2e-3, "log"),
         "force_ref": (6.0, 14.0),
         "max_speed": (0.005, 0.1, "log"),
+        "force_filter": (0.0, 0.9),
     }
 
     def __init__(self, env: gym.Env, approach_speed: float = 0.04, contact_threshold: float = 2.0,
-                 admittance_gain: float = 5e-5, force_ref: float = 10.0, max_speed: float = 0.02,
-                 mode: str = "greedy", speed: float = 0.012, slow_height: float = 0.06) -> None:  # fmt: skip
+                 admittance_gain: float = 1e-4, force_ref: float = 10.0, max_speed: float = 0.02,
+                 force_filter: float = 0.8, mode: str = "greedy", speed: float = 0.012,
+                 slow_height: float = 0.06) -> None:  # fmt: skip
         control_freq = float(env.unwrapped.control_freq)
         # The goal before landing lies 5 cm below the observed top: past any table (v1: ±2 cm), so the landing
         # ends on the force, not on the goal.
@@ -393,12 +423,18 @@ class WipeGuardedAdmittance(WipeNominalSweep):
         self.admittance_gain, self.force_ref = float(admittance_gain), float(force_ref)
         self.max_speed = float(max_speed)
         self.dt = 1.0 / control_freq
+        self.filter = ForceFilter(force_filter)
+
+    def reset(self) -> None:
+        super().reset()
+        if hasattr(self, "filter"):  # the base constructor resets before the filter exists
+            self.filter.reset()
 
     def action(self, obs: np.ndarray) -> np.ndarray:
         action = super().action(obs)  # plans, updates the landing latch, sweeps and turns
         if self._landed:
             normal = -float(obs[self._normal_index]) * WRENCH_SCALE[2]
-            down = admittance_step(normal, self.approach_speed_mps * self.dt, self.contact_threshold,
+            down = admittance_step(self.filter(normal), self.approach_speed_mps * self.dt, self.contact_threshold,
                                    self.admittance_gain, self.force_ref, self.max_speed * self.dt)  # fmt: skip
             action[2] = np.clip(-down / self.unwrapped.trajectory_scale[0], -1.0, 1.0)
         return self.layout.encode(trajectory=action[: self.layout.trajectory_dim])
@@ -416,7 +452,7 @@ class UnitMassGuardedAdmittance(ScriptedPolicy):
     Args:
         env: a UnitMass env.
         approach_speed: m/s; margin_sigmas: -; contact_threshold: N; admittance_gain: m/N per step;
-        force_ref: N (the band's middle, 10 N); max_speed: m/s.
+        force_ref: N (the band's middle, 10 N); max_speed: m/s; force_filter: as :class:`GuardedAdmittanceArm`.
     """
 
     SEARCH_SPACE: ClassVar[Mapping[str, tuple]] = {
@@ -426,12 +462,14 @@ class UnitMassGuardedAdmittance(ScriptedPolicy):
         "admittance_gain": (1e-5, 1e-2, "log"),
         "force_ref": (6.0, 14.0),
         "max_speed": (0.01, 0.4, "log"),
+        "force_filter": (0.0, 0.9),
     }
 
     def __init__(self, env: gym.Env, approach_speed: float = 0.05, margin_sigmas: float = 2.5,
                  contact_threshold: float = 0.5, admittance_gain: float = 5e-4, force_ref: float = 10.0,
-                 max_speed: float = 0.1) -> None:  # fmt: skip
+                 max_speed: float = 0.1, force_filter: float = 0.0) -> None:  # fmt: skip
         super().__init__(env)
+        self.filter = ForceFilter(force_filter)
         self.approach_speed, self.margin_sigmas = float(approach_speed), float(margin_sigmas)
         self.contact_threshold, self.admittance_gain = float(contact_threshold), float(admittance_gain)
         self.force_ref, self.max_speed = float(force_ref), float(max_speed)
@@ -443,6 +481,7 @@ class UnitMassGuardedAdmittance(ScriptedPolicy):
 
     def reset(self) -> None:
         self.in_contact = False
+        self.filter.reset()
 
     def action(self, obs: np.ndarray) -> np.ndarray:
         env = self.unwrapped
@@ -456,7 +495,7 @@ class UnitMassGuardedAdmittance(ScriptedPolicy):
             increment = min(top, slow_from - goal) if goal < slow_from else self.approach_speed * dt
             increment = max(increment, self.approach_speed * dt)
         else:
-            increment = admittance_step(force, self.approach_speed * dt, self.contact_threshold,
+            increment = admittance_step(self.filter(force), self.approach_speed * dt, self.contact_threshold,
                                         self.admittance_gain, self.force_ref, self.max_speed * dt)  # fmt: skip
         return self.layout.encode(trajectory=np.array([increment / top]))
 
