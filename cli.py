@@ -337,14 +337,15 @@ def _oracle(args: argparse.Namespace) -> int:
     counts = dict(episodes=args.episodes, select_episodes=args.select_episodes, search_episodes=args.search_episodes,
                   search_budget=args.budget, top_k=args.top_k, gains=args.gains, sampler_seed=args.sampler_seed,
                   popsize=args.popsize, reps=args.reps, seeds=tuple(args.seeds), search_metric=args.search_metric,
-                  objective=tuple(args.objective) if args.objective else None)  # fmt: skip
+                  objective=tuple(args.objective) if args.objective else None,
+                  force_aware=args.force_aware)  # fmt: skip
     try:
         counts["grid"] = _grid_override(args)
         counts["env_kwargs"] = tuple(_parse_env_kwarg(spec) for spec in args.env_kwarg)
         if args.smoke:
             settings = smoke_settings(
                 args.env, gains=args.gains, sampler_seed=args.sampler_seed, objective=counts["objective"],
-                grid=counts["grid"], env_kwargs=counts["env_kwargs"],
+                grid=counts["grid"], env_kwargs=counts["env_kwargs"], force_aware=args.force_aware,
             )  # fmt: skip
         else:
             settings = OracleSettings(args.env, **counts)
@@ -355,6 +356,8 @@ def _oracle(args: argparse.Namespace) -> int:
         return 2
     for sentence in results["verdicts"]:
         print("-", sentence.replace("**", ""))
+    for sentence in results.get("trajectory", {}).get("sentences", []):
+        print("force-aware trajectory:", sentence.replace("**", ""))
     print(f"env steps: {results['settings']['env_steps']}")
     print(f"report: {args.out}/report.md, {args.out}/report.html")
     return 0
@@ -498,6 +501,12 @@ The best schedule (hand or optimised, on the selection episodes) is judged again
 --episodes evaluation episodes that no choice saw: a gap on a headline metric is an improvement of >= 20 %
 relative, with the 95 % bootstrap CI of the paired difference excluding 0. Writes metrics.csv, summary.csv,
 gaps.csv, grid.csv, search.csv, results.json, bars.png, gains_vs_force.png, report.md and report.html.
+When the task's card names a force-aware trajectory family (issue 27; --no-force-aware skips it), two more
+lines run with it: the fixed gains and its params searched jointly by CMA-ES from the best grid point, and
+the schedule family and its params jointly from the best schedule, each with the same --budget. Each headline
+metric then gets "trajectory-proof gap" (the best schedule beats the best fixed gains with the best
+trajectory by the gap rule), "trajectory gap" (a scripted-trajectory gap the trajectory closes) or "no gap";
+search_fixed_traj.csv and search_schedule_traj.csv hold their trials.
 Episode i of seed s is reset with seed 1000*s + i; --seeds gives the evaluation, selection and search seeds.
 
 Example:
@@ -912,6 +921,12 @@ def build_parser() -> argparse.ArgumentParser:
     oracle.add_argument("--sampler-seed", type=int, default=0, help="CMA-ES sampler seed")
     oracle.add_argument("--popsize", type=int, default=None, help="CMA-ES population (default: 4 + 3 ln n)")
     oracle.add_argument("--reps", type=int, default=2000, help="bootstrap resamples (default: %(default)s)")
+    oracle.add_argument(
+        "--no-force-aware",
+        dest="force_aware",
+        action="store_false",
+        help="skip the force-aware trajectory lines (run by default when the task's card names a family)",
+    )
     oracle.add_argument("--smoke", action="store_true", help="a tiny setting for a first look (not for figures)")
     oracle.add_argument("--out", default="runs/oracle", help="run directory (default: %(default)s)")
     oracle.set_defaults(handler=_oracle)

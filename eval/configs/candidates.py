@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from ...policies import FixedGainsPolicy, scripted_policy
+from ...policies.force_aware import force_aware_policy
 from ...policies.schedules import PhaseSchedule, ScheduledPolicy, ScheduleParams, axis_groups
 from ..errors import OracleError
 
@@ -29,28 +30,37 @@ class Candidate:
 
     Attributes:
         label: its name in tables.
-        kind: ``"fixed"``, ``"hand"`` or ``"optimised"``.
-        fixed: per-axis constants ``{"K", "damping_ratio", "M"}`` (lists, physical units) for ``"fixed"``.
+        kind: ``"fixed"``, ``"hand"`` or ``"optimised"`` on the scripted trajectory; ``"fixed_traj"`` or
+            ``"optimised_traj"`` on the task's force-aware trajectory (issue 27).
+        fixed: per-axis constants ``{"K", "damping_ratio", "M"}`` (lists, physical units) for the fixed kinds.
         schedule: the schedule otherwise.
+        trajectory: None (the task's scripted trajectory) or the params of its card's force-aware trajectory
+            family (:func:`~impedance_gym.policies.force_aware.force_aware_policy`).
     """
 
     label: str
     kind: str
     fixed: Mapping[str, tuple[float, ...]] | None = None
     schedule: ScheduleParams | None = None
+    trajectory: Mapping[str, Any] | None = None
 
     @classmethod
     def from_description(cls, data: Mapping[str, Any]) -> Candidate:
         """The inverse of :meth:`describe` (an entry of ``results.json["configurations"]``)."""
+        trajectory = data.get("trajectory")
+        trajectory = None if trajectory is None else dict(trajectory)
         if "fixed" in data:
             fixed = {key: tuple(float(v) for v in values) for key, values in data["fixed"].items()}
-            return cls(data["label"], data["kind"], fixed=fixed)
-        return cls(data["label"], data["kind"], schedule=ScheduleParams.from_dict(data["schedule"]))
+            return cls(data["label"], data["kind"], fixed=fixed, trajectory=trajectory)
+        schedule = ScheduleParams.from_dict(data["schedule"])
+        return cls(data["label"], data["kind"], schedule=schedule, trajectory=trajectory)
 
     def describe(self) -> dict[str, Any]:
+        extra = {} if self.trajectory is None else {"trajectory": dict(self.trajectory)}
         if self.fixed is not None:
-            return {"label": self.label, "kind": self.kind, "fixed": {k: list(v) for k, v in self.fixed.items()}}
-        return {"label": self.label, "kind": self.kind, "schedule": self.schedule.as_dict()}
+            fixed = {k: list(v) for k, v in self.fixed.items()}
+            return {"label": self.label, "kind": self.kind, "fixed": fixed, **extra}
+        return {"label": self.label, "kind": self.kind, "schedule": self.schedule.as_dict(), **extra}
 
 
 def fixed_candidate(env: gym.Env, point: Mapping[str, Mapping[str, float]], label: str | None = None) -> Candidate:
@@ -76,12 +86,17 @@ def fixed_candidate(env: gym.Env, point: Mapping[str, Mapping[str, float]], labe
 
 
 def make_policy(candidate: Candidate, env: gym.Env) -> Any:
-    """The policy of a candidate on ``env``: the scripted baseline with constant or scheduled gains."""
-    if candidate.kind == "fixed":
+    """The policy of a candidate on ``env``: the scripted baseline (or, with ``trajectory``, the card's force-aware
+    trajectory with those params) with constant or scheduled gains."""
+    trajectory = candidate.trajectory
+    if candidate.fixed is not None:
         decoded = env.unwrapped.layout.variable_gains
         held = {key: np.array(candidate.fixed[key]) for key in decoded}
-        return FixedGainsPolicy(scripted_policy(env), env.unwrapped.layout, **held)
-    return ScheduledPolicy(env, PhaseSchedule(env, candidate.schedule))
+        base = scripted_policy(env) if trajectory is None else force_aware_policy(env, **trajectory)
+        return FixedGainsPolicy(base, env.unwrapped.layout, **held)
+    if trajectory is None:
+        return ScheduledPolicy(env, PhaseSchedule(env, candidate.schedule))
+    return ScheduledPolicy(env, PhaseSchedule(env, candidate.schedule), trajectory, baseline="force_aware")
 
 
 def oracle_run(run_dir: Path | str) -> tuple[dict[str, Any], Candidate, Candidate]:

@@ -113,3 +113,32 @@ def choose_trial(
         schedule=schedules[best_trial],
     )
     return optimised, best_trial_score
+
+
+def choose_top(
+    runner: Runner,
+    search_table: pd.DataFrame,
+    candidates: Sequence[Candidate],
+    settings: OracleSettings,
+    objective: Sequence[str],
+    label: str,
+    purpose: str = "selection_traj",
+) -> tuple[Candidate, tuple[float, ...]]:
+    """:func:`choose_trial` for any searched candidates (the force-aware lines): the ``top_k`` trials by search
+    score re-run on the selection episodes (counted as ``purpose``), the best by the selection score wins; each
+    re-run trial's score goes into ``search_table["selection_score"]``.
+
+    Returns:
+        (the winner, labelled ``<label> (trial <n>)``; its selection score).
+    """
+    search_table["selection_score"] = None
+    order = np.argsort(-search_table["score"].to_numpy(float), kind="stable")[: settings.top_k]
+    best, best_score = None, (-math.inf,) * (len(objective) + 1)
+    for index in order:
+        records = runner.run(candidates[index], settings.seeds[1], settings.select_episodes, purpose)
+        score = selection_score([episode_metrics(r) for r in records], objective)
+        search_table.at[search_table.index[index], "selection_score"] = score
+        if best is None or score > best_score:
+            best, best_score = index, score
+    trial = int(search_table["trial"].iloc[best])
+    return dataclasses.replace(candidates[best], label=f"{label} (trial {trial})"), best_score

@@ -61,6 +61,8 @@ class OracleSettings:
         sampler_seed: CMA-ES sampler seed.
         popsize: CMA-ES population (None: cmaes' default, 4 + 3 ln n).
         reps: bootstrap resamples.
+        force_aware: run the force-aware trajectory lines (issue 27) when the task's card names a family
+            (``force_aware_trajectory``); False skips them (the three scripted lines only).
     """
 
     env_id: str
@@ -78,6 +80,7 @@ class OracleSettings:
     sampler_seed: int = 0
     popsize: int | None = None
     reps: int = DEFAULT_REPS
+    force_aware: bool = True
 
     def __post_init__(self) -> None:
         check_env_id(self.env_id)
@@ -89,6 +92,8 @@ class OracleSettings:
             raise OracleError(f"search_budget must be a non-negative number of env steps, got {self.search_budget!r}")
         if self.gains not in ("variable_k", "variable_kd", "variable_full"):
             raise OracleError(f"gains must be variable_k, variable_kd or variable_full, got {self.gains!r}")
+        if not isinstance(self.force_aware, bool):
+            raise OracleError(f"force_aware must be True or False, got {self.force_aware!r}")
         if len(set(self.seeds)) != 3:
             raise OracleError(f"evaluation, selection and search seeds must differ, got {list(self.seeds)}")
         if isinstance(self.objective, str):
