@@ -47,6 +47,15 @@ def test_a_batch_draws_its_share_from_the_demonstrations(ratio: float, expected:
     assert bool(((batch.observations[:, 0] == 1.0) == (batch.rewards[:, 0] == 1.0)).all())  # rows stay whole
 
 
+@pytest.mark.parametrize(("ratio", "per_update"), [(0.5, 128), (0.25, 64)])
+def test_every_fused_update_of_sbx_gets_its_share(ratio: float, per_update: int) -> None:
+    # sbx samples the 32 batches of its fused updates at once and slices them in order: each slice of 256
+    # must hold the share, not the first 16 only demonstrations and the last 16 only online data.
+    batch = _buffer(ratio).sample(32 * 256)
+    per_slice = batch.rewards[:, 0].reshape(32, 256).sum(axis=1)
+    assert per_slice.tolist() == [per_update] * 32
+
+
 def test_before_online_data_a_batch_is_all_demonstrations_and_without_demonstrations_all_online() -> None:
     assert int(_buffer(online=0).sample(64).rewards.sum()) == 64
     assert int(_buffer(demos=0).sample(64).rewards.sum()) == 0

@@ -190,6 +190,25 @@ class DemoReplayBuffer(ReplayBuffer):
         if n_demo == batch_size:
             return demos
         online = super().sample(batch_size - n_demo, env)
+        order = torch.from_numpy(interleaving(batch_size, n_demo))
         return ReplayBufferSamples(
-            *(None if a is None else torch.cat((a, b)) for a, b in zip(demos, online, strict=True))
+            *(None if a is None else torch.cat((a, b))[order] for a, b in zip(demos, online, strict=True))
         )
+
+
+def interleaving(batch_size: int, n_demo: int) -> np.ndarray:
+    """The order (batch_size,) that spreads ``n_demo`` demonstrations (indices ``0..n_demo-1`` of a batch that
+    holds them first) evenly among the online transitions (indices ``n_demo..``).
+
+    sbx draws the batches of its fused updates as one sample and slices it into consecutive minibatches;
+    with demonstrations first, its first updates would see only demonstrations and its last only online
+    data. Here slot ``i`` holds a demonstration when ``floor((i + 1) r) > floor(i r)``, ``r = n_demo /
+    batch_size``, so every minibatch of ``m`` consecutive slots from a multiple of ``m`` holds exactly
+    ``m r`` demonstrations whenever ``m r`` is a whole number (RLPD's 50/50 in every update).
+    """
+    slots = np.arange(batch_size + 1) * n_demo // batch_size
+    is_demo = np.diff(slots) > 0
+    order = np.empty(batch_size, dtype=np.int64)
+    order[is_demo] = np.arange(n_demo)
+    order[~is_demo] = n_demo + np.arange(batch_size - n_demo)
+    return order
