@@ -28,7 +28,16 @@ from ..control.exceptions import ImpedanceGymError
 SNAPSHOT_FILE = "snapshot.json"
 """Pointer of a snapshot folder (checkpoints/, best/, final/): ``{"timesteps", "files", ...}``, written last."""
 
-ALGOS = ("ppo", "sac", "td3")
+ALGOS = ("ppo", "sac", "td3", "sbx_sac", "sbx_crossq")
+"""The algorithms a run may use: stable-baselines3's (torch) and sbx's SAC and CrossQ (SB3's API in JAX, whose
+fused updates keep up with the arm envs: issue 24, ``impedance-gym bench --learner``)."""
+
+SBX_ALGOS = {"sbx_sac": "SAC", "sbx_crossq": "CrossQ"}
+"""The sbx algorithms of :data:`ALGOS` -> their class in ``sbx``."""
+
+XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+"""XLA flags set before sbx first imports JAX (unless ``XLA_FLAGS`` is set already): one thread, as torch has one
+(``RunSettings.torch_threads``), so the learner does not crowd the env processes off a 2-core machine."""
 
 WrapperSpec = tuple[Callable[..., gym.Env], dict[str, Any]]
 
@@ -62,8 +71,30 @@ def read_snapshot(directory: Path) -> dict[str, Any] | None:
     return json.loads(path.read_text(encoding="utf-8"))
 
 
+class MissingLearnerError(AgentArtifactError, ImportError):
+    """The library of an algorithm in :data:`ALGOS` is not installed (sbx: ``pip install sbx-rl``)."""
+
+
 def algo_class(algo: str) -> type:
-    """The stable-baselines3 class of ``algo`` (``"ppo"``, ``"sac"``, ``"td3"``)."""
+    """The class of ``algo``: stable-baselines3's ``PPO``, ``SAC``, ``TD3``, or sbx's ``SAC`` / ``CrossQ``
+    (``"sbx_sac"``, ``"sbx_crossq"``); all have SB3's API (``learn``, ``predict``, ``save``/``load``).
+
+    Raises:
+        MissingLearnerError: an sbx algorithm without sbx installed.
+    """
+    if algo in SBX_ALGOS:
+        import os
+        import sys
+
+        if "jax" not in sys.modules:
+            os.environ.setdefault("XLA_FLAGS", XLA_ONE_THREAD)
+        try:
+            import sbx
+        except ImportError as error:
+            raise MissingLearnerError(
+                f"{algo} needs sbx (SB3's API in JAX), a dependency of impedance_gym: pip install sbx-rl ({error})"
+            ) from error
+        return getattr(sbx, SBX_ALGOS[algo])
     import stable_baselines3
 
     return {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC, "td3": stable_baselines3.TD3}[algo]

@@ -65,7 +65,11 @@ def shipped_files() -> list[tuple[str, str]]:
 
 
 def test_unit_mass_and_reach_ship_every_algo():
-    assert {(env, algo) for env in (UNIT_MASS, "impedance_gym/Reach-v0") for algo in ALGOS} <= set(shipped_files())
+    # every SB3 (torch) algorithm; sbx's ship for issue 24's tasks (tests/test_sbx.py)
+    torch_algos = [algo for algo in ALGOS if not algo.startswith("sbx_")]
+    assert torch_algos == ["ppo", "sac", "td3"]
+    wanted = {(env, algo) for env in (UNIT_MASS, "impedance_gym/Reach-v0") for algo in torch_algos}
+    assert wanted <= set(shipped_files())
 
 
 @pytest.mark.parametrize(("env_id", "algo"), shipped_files())
@@ -108,7 +112,8 @@ def test_resolve_config_applies_overrides_and_the_gains_mode():
 def test_bad_input_raises_typed_errors_with_exact_messages(monkeypatch):
     with pytest.raises(UnknownEnvError, match=r"^unknown env id 'impedance_gym/Nope-v0'; impedance_gym registers \["):
         resolve_config("impedance_gym/Nope-v0", "ppo")
-    with pytest.raises(UnknownAlgoError, match=r"^unknown algo 'a2c'; choose one of \['ppo', 'sac', 'td3'\]$"):
+    known = r"\['ppo', 'sac', 'sbx_crossq', 'sbx_sac', 'td3'\]"
+    with pytest.raises(UnknownAlgoError, match=rf"^unknown algo 'a2c'; choose one of {known}$"):
         resolve_config(UNIT_MASS, "a2c")
     with pytest.raises(
         GainsModeError,

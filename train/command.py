@@ -28,7 +28,7 @@ evaluations and TensorBoard logs.
   export:     impedance-gym train --export NAME --out RUN_DIR ships the run as policies/pretrained/NAME/
 """
 
-ALGO_CHOICES = ("ppo", "sac", "td3")
+ALGO_CHOICES = ("ppo", "sac", "td3", "sbx_sac", "sbx_crossq")  # policies.artifacts.ALGOS, kept import-free
 GAINS_CHOICES = ("fixed", "variable_k", "variable_kd", "variable_full")
 EXIT_BAD_INPUT = 2
 EXIT_JOB_FAILED = 1

@@ -1,0 +1,36 @@
+# sbx SAC on impedance_gym/UnitMass-v1 (issue 24): the off-policy default, RLPD-style, the cheap check of the
+# arm tasks' configuration (sbx_sac.yml of PegInHole-v1, Wipe-v1, Door-v0): sbx (SB3's API in JAX), 64x64
+# networks, 32 updates fused per train call, a LayerNorm critic. Update-to-data 1: one env (in this process:
+# pure numpy, pipes would cost more) x train_freq 32 = 32 env steps per call of 32 updates.
+# Demonstrations (run.demo_episodes, train.demonstrations): 20 episodes of the task's scripted baseline
+# (UnitMassGuardedPress) at the fixed gains seed the replay buffer; every update's batch is half
+# demonstrations, half online data (run.demo_ratio 0.5). Residual learning on that baseline (ResidualWrapper,
+# gain_origin fixed, x0.2): a demonstration is the zero residual; both sides start at the fixed-gain baseline.
+# learning_starts 0: no uniform-random warm-up. gamma and tau as UnitMass-v0's sac.yml.
+# hyperparams: one rl-zoo3 entry; run: impedance-gym train's own settings, in environment steps summed over the envs.
+hyperparams:
+  n_timesteps: 300000
+  policy: MlpPolicy
+  n_envs: 1
+  normalize: dict(norm_obs=True, norm_reward=False)
+  env_wrapper:
+    - impedance_gym.policies.ResidualWrapper:
+        residual_scale: 0.2
+        gain_origin: fixed
+  learning_rate: 0.0003
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 0
+  ent_coef: auto_0.05
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 32
+  gradient_steps: 32
+  policy_kwargs: dict(net_arch=[64, 64], layer_norm=True)
+run:
+  eval_freq: 25000
+  n_eval_episodes: 30
+  checkpoint_freq: 25000
+  vec_env: dummy
+  demo_episodes: 20
+  demo_ratio: 0.5
