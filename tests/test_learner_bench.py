@@ -32,6 +32,18 @@ def test_an_update_rate_is_measured_and_a_missing_library_is_none() -> None:
     assert update_rate(missing, *SPACES) is None
 
 
+def test_the_sbx_default_with_a_layer_norm_critic_is_measured() -> None:
+    from impedance_gym.train.learner_bench import CANDIDATES
+
+    default = [c for c in CANDIDATES if "sbx_sac.yml default" in c.name]
+    assert [(c.module, c.algo, c.net_arch, c.gradient_steps, c.layer_norm) for c in default] == [
+        ("sbx", "SAC", (64, 64), 32, True)
+    ]
+    tiny = LearnerCandidate("tiny sbx SAC", "sbx", "SAC", (8,), gradient_steps=2, batch_size=16, layer_norm=True)
+    rate = update_rate(tiny, *SPACES, calls=2)
+    assert rate is not None and math.isfinite(rate) and rate > 0.0
+
+
 def test_the_table_reports_the_ratio_and_a_missing_library() -> None:
     rows = [LearnerRow("a/B-v0", "fast", 200.0, 300.0), LearnerRow("a/B-v0", "slow", 200.0, 100.0),
             LearnerRow("a/B-v0", "absent", 200.0, None)]  # fmt: skip

@@ -218,7 +218,10 @@ def test_bad_algo_default_or_threads_fail_before_any_env_is_built(monkeypatch, t
     entry = "hyperparams: {n_timesteps: 10, policy: MlpPolicy}\n"
     folder = _yaml_folder(tmp_path, {"ppo.yml": entry})
     cases = [
-        (["--env", UNIT_MASS, "--algo", "dqn"], "unknown algo 'dqn'; choose one of ['ppo', 'sac', 'td3']"),
+        (
+            ["--env", UNIT_MASS, "--algo", "dqn"],
+            "unknown algo 'dqn'; choose one of ['ppo', 'sac', 'sbx_crossq', 'sbx_sac', 'td3']",
+        ),
         (
             ["--env", UNIT_MASS, "--torch-threads", "8"],
             "torch_threads=8 cannot be honoured: this process may run on 2 CPUs",

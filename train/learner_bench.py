@@ -11,8 +11,10 @@ in one run:
   CPU-second, after a warm-up call (JAX compiles its fused update there);
 * their ratio: the UTD at which the learner would keep up (``>= 1`` meets issue 24's target).
 
-Candidates are :class:`LearnerCandidate` rows; libraries that are not installed (sbx, SB3's API in JAX:
-``pip install sbx-rl``, not a dependency yet) are reported as missing, not skipped silently.
+Candidates are :class:`LearnerCandidate` rows; libraries that are not installed are reported as missing, not
+skipped silently. sbx (SB3's API in JAX) is a dependency since issue 24, and its ``sbx_sac.yml`` default
+(64x64, LayerNorm critic, 32 fused updates) is the row marked "(the sbx_sac.yml default)". JAX is loaded with
+XLA on one thread (:data:`~impedance_gym.policies.artifacts.XLA_ONE_THREAD`), as training loads it.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ class LearnerCandidate:
         net_arch: hidden layers of the actor and the critics.
         gradient_steps: updates per ``train`` call (sbx fuses them into one compiled loop).
         batch_size: transitions per update.
+        layer_norm: LayerNorm in the critics (sbx's ``layer_norm`` policy keyword; RLPD's critic).
     """
 
     name: str
@@ -50,6 +53,7 @@ class LearnerCandidate:
     net_arch: tuple[int, ...]
     gradient_steps: int
     batch_size: int = 256
+    layer_norm: bool = False
 
 
 CANDIDATES: tuple[LearnerCandidate, ...] = (
@@ -58,6 +62,9 @@ CANDIDATES: tuple[LearnerCandidate, ...] = (
     LearnerCandidate("sb3-contrib CrossQ 256x256, 32 per call", "sb3_contrib", "CrossQ", (256, 256), 32),
     LearnerCandidate("sbx SAC 256x256, 32 fused", "sbx", "SAC", (256, 256), 32),
     LearnerCandidate("sbx SAC 64x64, 32 fused", "sbx", "SAC", (64, 64), 32),
+    LearnerCandidate(
+        "sbx SAC 64x64 LayerNorm, 32 fused (the sbx_sac.yml default)", "sbx", "SAC", (64, 64), 32, layer_norm=True
+    ),
     LearnerCandidate("sbx CrossQ 256x256, 32 fused", "sbx", "CrossQ", (256, 256), 32),
     LearnerCandidate("sbx CrossQ 64x64, 32 fused", "sbx", "CrossQ", (64, 64), 32),
 )
@@ -107,6 +114,14 @@ def env_rate(env_id: str, gains: str = "variable_kd", steps: int = 300, seed: in
 
 
 def _learner_class(candidate: LearnerCandidate) -> type | None:
+    if candidate.module == "sbx":
+        import os
+        import sys
+
+        from ..policies.artifacts import XLA_ONE_THREAD
+
+        if "jax" not in sys.modules:  # as policies.artifacts.algo_class loads it for training
+            os.environ.setdefault("XLA_FLAGS", XLA_ONE_THREAD)
     try:
         return getattr(importlib.import_module(candidate.module), candidate.algo)
     except ImportError:
@@ -150,7 +165,7 @@ def update_rate(
         batch_size=candidate.batch_size,
         gradient_steps=candidate.gradient_steps,
         learning_starts=0,
-        policy_kwargs={"net_arch": list(candidate.net_arch)},
+        policy_kwargs={"net_arch": list(candidate.net_arch), **({"layer_norm": True} if candidate.layer_norm else {})},
         seed=seed,
         verbose=0,
     )
