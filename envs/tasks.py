@@ -154,5 +154,15 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
             ),
         ),
     ),
+    TaskCard(
+        id="impedance_gym/FeederInsert-v0",
+        entry_point="impedance_gym.envs.feeder_insert_v0:FeederInsertEnv",
+        max_episode_steps=80,
+        backend="robosuite",
+        scripted_policy=f"{_SCRIPTED}:FeederGuardedInsert",
+        hand_schedule=f"{_SCHEDULES}:feeder_insert_hand",
+        oracle=OracleCard("success", ("success", "peak_force", "time_to_success"), (5.0, 50.0), 14.0),
+        force_aware_trajectory=f"{_SCRIPTED}:FeederGuardedInsert",
+    ),
 )
 """Every task impedance_gym ships, in registration order."""

@@ -378,6 +378,28 @@ def door_hand(env: gym.Env) -> ScheduleParams:
 
 
 
+def feeder_insert_hand(env: gym.Env) -> ScheduleParams:
+    """FeederInsert-v0: heavy, stiff and damped laterally until contact (M* 4 x Lambda, K* 5000 N/m, zeta 2:
+    |Z(15 Hz)| = 3.3e5 N/m holds the tool vibration's error circle to 24 µm at 8 N), then light (M* 0.75 x Lambda,
+    floored to about 7 kg), zeta 1 laterally (|Z| = 6.7e4 N/m: the vibrating hole's step-mean lateral force is 30 N
+    at 0.7 mm, below the 40 N jam limit). Vertically stiff (5000 N/m) throughout to push; the contact threshold
+    (12 N) lies above the tool vibration's F/T reading (at most 8 N). M* is a multiple of diag Lambda here
+    (relative bounds); no force loop (the force-aware trajectory regulates the press)."""
+    return ScheduleParams(
+        free=PhaseGains(
+            K={"lateral": 5000.0, "vertical": 5000.0, "rotation": 50.0},
+            damping_ratio={"lateral": 2.0, "vertical": 1.0, "rotation": 1.0},
+            M={"lateral": 4.0, "vertical": 1.0, "rotation": 1.0},
+        ),
+        contact=PhaseGains(
+            K={"lateral": 500.0, "vertical": 5000.0, "rotation": 50.0},
+            damping_ratio={"lateral": 1.0, "vertical": 1.0, "rotation": 1.0},
+            M={"lateral": 0.75, "vertical": 1.0, "rotation": 1.0},
+        ),
+        contact_threshold=14.0,
+    )
+
+
 def hand_schedule(env: gym.Env) -> ScheduleParams:
     """The hand-written schedule that ``env``'s task card names (its ``hand_schedule``), for ``env``.
 

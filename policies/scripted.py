@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Mapping
-from typing import Any
+from types import MappingProxyType
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -30,6 +31,7 @@ import numpy as np
 from ..control import so3_log
 from ..control.exceptions import ImpedanceGymError
 from ..envs.peg_in_hole_v0 import POSITION_SCALE, SUCCESS_DEPTH
+from ..envs.scenes.peg_in_hole import HOLE_DEPTH
 from ..envs.robosuite_env import WRENCH_SCALE
 from ..envs.task_card import find_card, task_cards
 
@@ -498,6 +500,101 @@ class PegAlignAndDescendV1(PegAlignAndDescend):
                  slow_zone: float = 0.013, goal_depth: float = 0.0567, **kwargs: Any) -> None:  # fmt: skip
         super().__init__(env, descent_rate=descent_rate, contact_rate=contact_rate, slow_zone=slow_zone,
                          goal_depth=goal_depth, **kwargs)  # fmt: skip
+
+
+class FeederGuardedInsert(ScriptedPolicy):
+    """FeederInsert-v0's force-aware trajectory (Cartesian): a guarded descent, then force regulation.
+
+    It reads only the observation (the F/T force through ``observation_layout["wrench"]``, the observed hole top's
+    height, the virtual-target offset, the peg's tilt) and leaves every gain slice at the env's fixed gains (clipped
+    to the bounds), so a gain schedule can overwrite them. It never moves the target laterally before the first
+    contact (a lateral move makes the heavy, stiff phase lag its target by ``B* v / K*``, far beyond the 60 µm
+    tolerance); the chamfer and a compliant arm align the peg.
+
+    1. Descend: the target goes down ``approach_rate`` per step until ``slow_height`` above the observed hole top,
+       then ``contact_rate`` per step.
+    2. Guard: once the observed force exceeds ``contact_threshold`` (above the tool vibration's 8 N), the target
+       holds for ``settle_steps`` steps.
+    3. Regulate: the target moves down by ``admittance * (force_setpoint - F_push)`` per step (F_push the observed
+       force pushing up on the peg, N), within ``press_rate`` per step, and never below ``goal_depth`` under the
+       observed top; laterally by ``lateral_admittance`` times the observed lateral force (toward relieving it).
+
+    Args:
+        env: the (possibly wrapped) FeederInsert env, Cartesian space.
+        approach_rate, contact_rate, press_rate: m per step.
+        slow_height: m above the observed hole top.
+        contact_threshold: N of observed force that ends the guarded descent.
+        settle_steps: steps held at the first contact.
+        force_setpoint: N of pushing force the regulation aims at.
+        admittance: m per N per step (vertical).
+        lateral_admittance: m per N per step (0: no lateral regulation).
+        goal_depth: m below the observed hole top, the deepest target.
+    """
+
+    SEARCH_SPACE: ClassVar[Mapping[str, tuple]] = MappingProxyType({
+        "approach_rate": (0.001, 0.005),
+        "slow_height": (0.002, 0.02),
+        "contact_rate": (0.0002, 0.003, "log"),
+        "contact_threshold": (12.0, 30.0),
+        "settle_steps": (0, 6),
+        "force_setpoint": (5.0, 50.0),
+        "admittance": (1e-5, 1e-3, "log"),
+        "press_rate": (0.0005, 0.005, "log"),
+        "lateral_admittance": (0.0, 2e-5),
+    })  # fmt: skip
+    """Each parameter's search range, ``(low, high)`` or ``(low, high, "log")`` (the force-aware trajectory
+    interface of issue 27)."""
+
+    def __init__(self, env: gym.Env, approach_rate: float = 0.003, slow_height: float = 0.006,
+                 contact_rate: float = 0.001, contact_threshold: float = 14.0, settle_steps: int = 2,
+                 force_setpoint: float = 30.0, admittance: float = 2e-4, press_rate: float = 0.002,
+                 lateral_admittance: float = 0.0, goal_depth: float = SUCCESS_DEPTH + 0.006) -> None:  # fmt: skip
+        base = env.unwrapped
+        if base.space_name != "cartesian":
+            raise ValueError("FeederGuardedInsert needs space='cartesian'")
+        super().__init__(env)
+        layout = base.observation_layout
+        self.offset_slice, self.task_slice, self.wrench_slice = (
+            layout["target_offset"], layout["task"], layout["wrench"]
+        )
+        self.task_entries = base.task_observation_layout.slices()
+        self.scale_p, self.scale_r = base.trajectory_scale
+        self.approach_rate, self.slow_height, self.contact_rate = approach_rate, slow_height, contact_rate
+        self.contact_threshold, self.settle_steps = contact_threshold, int(round(settle_steps))
+        self.force_setpoint, self.admittance, self.press_rate = force_setpoint, admittance, press_rate
+        self.lateral_admittance, self.goal_depth = lateral_admittance, goal_depth
+        self.fixed_action = self.layout.encode()  # the env's fixed gains (clipped to the bounds), zero trajectory
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new episode (the descent)."""
+        self.contact_step: int | None = None
+        self.steps = 0
+
+    def action(self, obs: np.ndarray) -> np.ndarray:
+        task, entries = np.asarray(obs[self.task_slice], dtype=float), self.task_entries
+        height = -task[entries["depth"]][0] * HOLE_DEPTH  # tip above the observed hole top, m (negative: inside)
+        (axis_x, axis_y), (yaw_error,) = task[entries["tilt"]], task[entries["yaw"]]
+        offset = np.asarray(obs[self.offset_slice], dtype=float)
+        force = np.asarray(obs[self.wrench_slice][:3], dtype=float) * WRENCH_SCALE[:3]  # robot on the world, N
+        self.steps += 1
+        if self.contact_step is None and float(np.linalg.norm(force)) > self.contact_threshold:
+            self.contact_step = self.steps
+        move = np.zeros(3)
+        deepest = height + self.goal_depth  # how far the tip may still go down, m
+        if self.contact_step is None:
+            rate = self.approach_rate if height > self.slow_height else self.contact_rate
+            move[2] = -min(rate, max(0.0, deepest + offset[2]))
+        elif self.steps - self.contact_step >= self.settle_steps:
+            push = -force[2]  # the robot pushes down (-z) on the part
+            down = float(np.clip(self.admittance * (self.force_setpoint - push), -self.press_rate, self.press_rate))
+            move[2] = -min(down, max(0.0, deepest + offset[2])) if down > 0 else -down
+            move[:2] = -self.lateral_admittance * force[:2]  # give way to the lateral force
+        turn = np.array([-axis_y, axis_x, -yaw_error]) - offset[3:]
+        action = self.fixed_action.copy()
+        action[:3] = np.clip(move / self.scale_p, -1.0, 1.0)
+        action[3:6] = np.clip(turn / self.scale_r, -1.0, 1.0)
+        return action
 
 
 def scripted_policy(env: gym.Env, **kwargs: Any) -> ScriptedPolicy:
