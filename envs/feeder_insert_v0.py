@@ -207,7 +207,8 @@ class FeederInsertEnv(PegInHoleEnv):
         self.shaker: Shaker | None = None
         self._start_draws(0.0, 0.0, 0.0, 0.0, 0.0)
 
-    def _start_draws(self, a: float, direction: float, phase: float, amplitude: float, disturbance_phase: float) -> None:
+    def _start_draws(self, a: float, direction: float, phase: float, amplitude: float, disturbance_phase: float,
+                     ) -> None:  # fmt: skip
         self.feeder_amplitude, self.feeder_direction, self.feeder_phase = a, direction, phase
         self.disturbance_amplitude, self.disturbance_phase = amplitude, disturbance_phase
         self.touched = self.tracking_violated = self.jammed = False
@@ -297,9 +298,7 @@ class FeederInsertEnv(PegInHoleEnv):
             angle = 2.0 * math.pi * self.disturbance_freq * t + self.disturbance_phase
             self._applied = envelope * self.disturbance_amplitude * np.array([math.cos(angle), math.sin(angle), 0.0])
             target, tip = self.arm.target.position, d.site_xpos[self.arm.site_id]
-            self.tracking_error_step = max(
-                self.tracking_error_step, math.hypot(target[0] - tip[0], target[1] - tip[1])
-            )
+            self.tracking_error_step = max(self.tracking_error_step, math.hypot(target[0] - tip[0], target[1] - tip[1]))
         d.xfrc_applied[self.peg_body_id, :3] = self._applied
 
     def _step(self, decoded):

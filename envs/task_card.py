@@ -147,7 +147,8 @@ class TaskCard:
     def __post_init__(self) -> None:
         if not isinstance(self.id, str) or not _ID.match(self.id):
             raise TaskCardError(f"id must read 'namespace/Name-vN', got {self.id!r}")
-        for field in ("entry_point", "vector_entry_point", "scripted_policy", "hand_schedule", "force_aware_trajectory"):
+        dotted = ("entry_point", "vector_entry_point", "scripted_policy", "hand_schedule", "force_aware_trajectory")
+        for field in dotted:
             value = getattr(self, field)
             if value is not None and (not isinstance(value, str) or not _DOTTED.match(value)):
                 raise TaskCardError(f"{self.id}: {field} must be a 'module:name' string, got {value!r}")

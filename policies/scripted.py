@@ -31,8 +31,8 @@ import numpy as np
 from ..control import so3_log
 from ..control.exceptions import ImpedanceGymError
 from ..envs.peg_in_hole_v0 import POSITION_SCALE, SUCCESS_DEPTH
-from ..envs.scenes.peg_in_hole import HOLE_DEPTH
 from ..envs.robosuite_env import WRENCH_SCALE
+from ..envs.scenes.peg_in_hole import HOLE_DEPTH
 from ..envs.task_card import find_card, task_cards
 
 
@@ -560,7 +560,7 @@ class FeederGuardedInsert(ScriptedPolicy):
         self.task_entries = base.task_observation_layout.slices()
         self.scale_p, self.scale_r = base.trajectory_scale
         self.approach_rate, self.slow_height, self.contact_rate = approach_rate, slow_height, contact_rate
-        self.contact_threshold, self.settle_steps = contact_threshold, int(round(settle_steps))
+        self.contact_threshold, self.settle_steps = contact_threshold, int(np.rint(settle_steps))
         self.force_setpoint, self.admittance, self.press_rate = force_setpoint, admittance, press_rate
         self.lateral_admittance, self.goal_depth = lateral_admittance, goal_depth
         self.fixed_action = self.layout.encode()  # the env's fixed gains (clipped to the bounds), zero trajectory

@@ -84,7 +84,8 @@ def run(env: gym.Env, params: ScheduleParams, trajectory: Mapping[str, float], s
         out.append({
             "seed": seed, "success": bool(info["is_success"]), "tracking_violated": bool(info["tracking_violated"]),
             "jammed": bool(info["jammed"]), "depth": float(info["insertion_depth"]),
-            "tracking_error_max": float(info["tracking_error_max"]), "lateral_force_max": float(info["lateral_force_max"]),
+            "tracking_error_max": float(info["tracking_error_max"]),
+            "lateral_force_max": float(info["lateral_force_max"]),
         })  # fmt: skip
     return out
 
@@ -129,7 +130,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for row in finalists:
         for trajectory in TRAJECTORIES[1:]:
             records = run(env, constant(row["lateral"]), trajectory, select)
-            rows.append({"lateral": row["lateral"], "trajectory": trajectory, "score": score(records), **summary(records)})
+            rows.append(
+                {"lateral": row["lateral"], "trajectory": trajectory, "score": score(records), **summary(records)}
+            )
             print(f"fixed {row['lateral']} traj {trajectory}: {rows[-1]['score']}", flush=True)
     best_fixed = max(rows, key=lambda row: row["score"])
     hand = hand_schedule(env)
@@ -142,7 +145,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     evaluation = range(args.eval_seed, args.eval_seed + args.episodes)
     fixed_records = run(env, constant(best_fixed["lateral"]), best_fixed["trajectory"], evaluation)
     hand_records = run(env, hand, best_hand["trajectory"], evaluation)
-    diff = np.array([h["success"] for h in hand_records], float) - np.array([f["success"] for f in fixed_records], float)
+    successes = {side: np.array([r["success"] for r in records], float)
+                 for side, records in (("fixed", fixed_records), ("hand", hand_records))}  # fmt: skip
+    diff = successes["hand"] - successes["fixed"]
     mean, low, high, n = bootstrap_mean_ci(diff)
     fixed_summary, hand_summary = summary(fixed_records), summary(hand_records)
     result = {
@@ -151,14 +156,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "hand": {"trajectory": best_hand["trajectory"], **hand_summary},
         "paired_difference": {"mean": mean, "ci": [low, high], "n": n},
         "relative": (hand_summary["success"] - fixed_summary["success"]) / max(fixed_summary["success"], 1e-9),
-        "seconds": time.time() - start, "select_seeds": [select.start, select.stop], "eval_seeds": [evaluation.start, evaluation.stop],
+        "seconds": time.time() - start, "select_seeds": [select.start, select.stop],
+        "eval_seeds": [evaluation.start, evaluation.stop],
         "episodes": {"fixed": fixed_records, "hand": hand_records},
     }  # fmt: skip
-    print("\n| configuration | success (95 % Wilson) | tracking violated | jammed | median peak step-mean lateral force (N) |")
+    print("\n| configuration | success (95 % Wilson) | tracking violated | jammed | median largest step-mean lateral "
+          "force (N) |")  # fmt: skip
     print("|---|---|---:|---:|---:|")
-    for name, s in (("best fixed " + json.dumps(best_fixed["lateral"]), fixed_summary), ("hand schedule", hand_summary)):
-        print(f"| {name} | {s['success']:.2f} [{s['wilson'][0]:.2f}, {s['wilson'][1]:.2f}] | {s['tracking_violated']:.2f} "
-              f"| {s['jammed']:.2f} | {s['median_lateral_force_max']:.1f} |")  # fmt: skip
+    sides = (("best fixed " + json.dumps(best_fixed["lateral"]), fixed_summary), ("hand schedule", hand_summary))
+    for name, s in sides:
+        print(
+            f"| {name} | {s['success']:.2f} [{s['wilson'][0]:.2f}, {s['wilson'][1]:.2f}] "
+            f"| {s['tracking_violated']:.2f} | {s['jammed']:.2f} | {s['median_lateral_force_max']:.1f} |"
+        )
     print(f"| hand - best fixed (paired, bootstrap 95 %) | {mean:+.2f} [{low:+.2f}, {high:+.2f}], "
           f"relative {result['relative']:+.0%} | | | |")  # fmt: skip
     print(f"trajectories: fixed {best_fixed['trajectory']}, hand {best_hand['trajectory']}; {result['seconds']:.0f} s")

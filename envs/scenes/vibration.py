@@ -7,9 +7,10 @@ makes the joint's position at the physics steps an *exact* sampled sinusoid,
 ``q_n = a sin(w n dt + phi)``: with ``k = m (2 / dt)^2 sin^2(w dt / 2)`` the recurrence
 ``q_{n+1} - 2 q_n + q_{n-1} = -(k / m) dt^2 q_n`` has that solution, and :meth:`Shaker.start` sets the
 initial ``qpos`` and ``qvel`` on it. A contact force F on the body changes its acceleration by
-``F / 10^6`` m/s², so the motion is the sinusoid (within 1e-5 relative over an episode, for forces up
-to a few hundred N; tested) whatever touches it: a drive of unlimited power, as a vibratory feeder's
-or a shaker table's is for a robot's contact forces. Nothing in the arm's physics loop changes, so the
+``F / 10^6`` m/s², so the motion is the sinusoid whatever touches it, within ``F t / (2 m w)`` (a force at
+the drive's own frequency pumps it at resonance: 0.3 µm for 30 N over 2 s at 15 Hz, 1e-3 of a 0.6 mm
+amplitude; tested): a drive of unlimited power, as a vibratory feeder's or a shaker table's is for a
+robot's contact forces. Nothing in the arm's physics loop changes, so the
 compiled step loop still runs.
 
 Lateral axes need nothing more; a vertical axis also needs the body's weight carried (``gravcomp="1"`` on
