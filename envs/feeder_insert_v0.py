@@ -247,7 +247,9 @@ class FeederInsertEnv(PegInHoleEnv):
         super()._reset_task()  # v0's draws first: a seed gives v0's hole estimate
         if self.shaker is None:  # the model is compiled once (robosuite's hard_reset=False keeps it)
             self.shaker = Shaker(self.model, self.sim_env.feeder_joint_names, self.feeder_freq)
-            self.sim_env.physics_step_callback = self._physics_step
+        # Bound at every reset: an unpickled env (EzPickle copies a new instance's __dict__) must not call the
+        # instance it was built from.
+        self.sim_env.physics_step_callback = self._physics_step
         rng, pins = self.np_random, self._pins
         draws = (
             rng.uniform(*self.feeder_range),
