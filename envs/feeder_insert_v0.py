@@ -12,68 +12,123 @@ both and a two-phase schedule does, whatever the trajectory.
 
 * **In free motion, a tool-side vibration** (say an unbalanced spindle on the tool, running
   while the part is carried): a force of constant magnitude ``A`` rotating in the world x-y
-  plane, ``A (cos(w t + phi_d), sin(w t + phi_d), 0)``, on the peg (A ~ U(4, 8) N; faded in
+  plane, ``A (cos(w t + phi_d), sin(w t + phi_d), 0)``, on the peg (A ~ U(6, 11) N; faded in
   by a raised cosine over the first 0.2 s; it stops at the peg's first contact). It acts
-  beyond the wrist F/T sensor, so **the F/T sensor measures it** (its norm reads A), and the
-  law's force feedback renders the designed ``M* e'' + B* e' + K* e = F`` against it: the
-  tip's lateral tracking error ``e = x* - x`` circles with radius ``A / |Z(w)|``,
+  beyond the wrist F/T sensor, so **the F/T sensor measures it** (its norm reads A, tested),
+  and the law's force feedback renders the designed ``M* e'' + B* e' + K* e = F`` against it:
+  the tip's lateral tracking error ``e = x* - x`` circles with radius ``A / |Z(w)|``,
   ``Z(w) = K* - M* w^2 + i B* w``, whatever the virtual trajectory (it does not enter the
   error's dynamics). Until the first contact the tip must stay within
-  ``tracking_tolerance`` (60 µm) of its virtual target in x-y (a precision transfer, e.g.
+  ``tracking_tolerance`` (80 µm) of its virtual target in x-y (a precision transfer, e.g.
   through a guide): each step with a larger error costs ``tracking_penalty``, and the episode
-  cannot succeed. This needs ``|Z| >= A / 60 µm``: 0.67 to 1.33 x 10^5 N/m.
+  cannot succeed. This needs ``|Z| >= A / 80 µm``: 0.75 to 1.4 x 10^5 N/m.
 * **In contact, the hole vibrates**: the fixture rides on a vibratory feeder
   (:mod:`~impedance_gym.envs.scenes.vibration`: two heavy slide joints whose springs make the
   fixture's x-y position an exact sampled sinusoid, ``a sin(w t + phi_v)`` along a random
-  direction in x-y, a ~ U(0.4, 0.7) mm; 10^6 kg of drive inertia, so contact forces do not
-  change it). It is **not observed**: the observation's hole position is the fixture's rest
-  position; the arm feels it only through the contact force (the F/T sensor). With 0.1 mm of
-  play the engaged peg is carried along: the hole's walls impose the motion, and the lateral
-  contact force ripples with amplitude ``a |Z| |Z_w| / |Z + Z_w|`` (``Z_w`` the walls'
-  contact impedance), i.e. about ``a |Z|`` while ``|Z| << |Z_w|``. Its step mean,
-  ``(2 / pi) a |Z|``, must stay at or below ``jam_force`` (40 N) at every step from the
-  first contact on, else the part jams (fretting damage): the episode ends, failed. This
-  needs ``|Z| <= 40 N / ((2 / pi) a)``: 0.90 to 1.57 x 10^5 N/m.
+  direction in x-y, a ~ U(0.45, 0.65) mm; 10^6 kg of drive inertia, so contact forces do not
+  change it: within 1e-3 of a over an episode, tested). It is **not observed**: the
+  observation's hole position is the fixture's rest position; the arm feels it only through
+  the contact force (the F/T sensor). With 0.1 mm of play the engaged peg is carried along:
+  the walls impose the motion, and the lateral contact force ripples with amplitude
+  ``a |Z| |Z_w| / |Z + Z_w|`` (``Z_w`` the walls' contact impedance), about ``a |Z|`` while
+  ``|Z| << |Z_w|``. Its step mean, ``(2 / pi) a |Z|``, must stay at or below ``jam_force``
+  (50 N) at every step, else the part jams (fretting damage): the episode ends, failed. This
+  needs ``|Z| <= 50 N / ((2 / pi) a)``: 1.2 to 1.75 x 10^5 N/m.
 
 **The impedance at 15 Hz is the inertia's.** With ``w^2 = 8883 s^-2``, ``M* w^2`` is 6.2 x 10^4
-N/m at the lightest M* the arm admits laterally (7.0 kg: the 0.6 inertia floor on this pose's
+N/m at the lightest lateral M* the arm admits (7.0 kg: the 0.6 inertia floor on this pose's
 Lambda, diag 8.3 / 8.5 / 15.8 kg at ``armature_scale`` 0.02) and 2.9 x 10^5 N/m at 4 x Lambda;
-K* (at most 5000 N/m) changes ``|Z|`` by under 10 %, the damper by up to 50 % at K* = 5000 N/m,
+K* (at most 5000 N/m) changes ``|Z(w)|`` by under 10 %, the damper by up to 50 % at K* = 5000 N/m,
 zeta = 2 (``B* w = 2 zeta sqrt(K* M*) w``). So the task's gains mode is ``variable_full``: the
 inertia is the lever, as on real arms, where only the rendered inertia and damping answer
-vibrations well above the loop's bandwidth.
+vibrations well above the loop's bandwidth. (K* still matters at low frequency: see below.)
 
-**No fixed (K*, zeta, M*) in the bounds meets both for every draw**: the tracking needs
-``|Z| >= A / tol`` (1.33 x 10^5 N/m at A = 8 N), the jam limit ``|Z| <= 40 pi / (2 a)``
-(0.90 x 10^5 N/m at a = 0.7 mm). A single ``|Z|`` serves a draw only if
-``A a <= 40 N x tol x pi / 2 = 3.77 N·mm``; at the best single ``|Z|`` (about 10^5 N/m) that is
-P(A <= 6 N) x P(a <= 0.63 mm) = 0.5 x 0.76 = 0.38 of the draws, before the transients below.
-**The two-phase schedule** M* 4 x Lambda, K* 5000 N/m, zeta 2 until contact
-(|Z| = 3.3 x 10^5 N/m: the error circle is 24 µm at 8 N), then M* at its low bound
-(0.75 x Lambda, floored to 7 kg), zeta 1 (|Z| = 6.7 x 10^4 N/m: a step-mean force of 30 N at
-0.7 mm) meets both for every draw. The gain rate limit (a factor 2 per step) takes 3 steps from
-the one to the other; the first touch of a heavy peg on the vibrating chamfer bounces it off
-for about that long (measured), which is why the switch can wait for the contact.
+**What the formulas leave out** (measured, ``tests/test_feeder_insert_v0.py``, through ``gym.make``):
 
-What the formulas leave out, and the tests bound (``tests/test_feeder_insert_v0.py``, through
-``gym.make``): the steady error circle matches ``A / |Z|`` within 10 % (after 1 s of holding;
-before, the fade-in's transient adds a slow drift, larger for soft K*, which only tightens the
-requirement); the engaged step-mean force matches ``(2 / pi) a |Z|`` within 30 % for
-``|Z| <= 1.3 x 10^5 N/m``, and stays below it for heavier M* (the walls' compliance is then in
-series: ``|Z_w|`` is a few 10^5 N/m with MuJoCo's contact at this solref).
+* the error circle is ``A / |Z|`` x 1.14 at M* = 15 kg (K* 5000 N/m, zeta 1), x 1.15 at 19 kg,
+  x 1.52 at 37 kg (tested within [1, 1.2] up to 2 x Lambda, [1.2, 1.6] at 4 x Lambda): the force
+  feedback lags one physics step (0.19 rad at 15 Hz), and a heavy M* cancels most of the measured
+  force with that lagging copy;
+* the fade-in leaves a slow transient whose size falls with K* (median largest error on the
+  selection episodes below: 118-305 µm at K* = 500 N/m, 61-164 µm at 5000 N/m), and the descent
+  couples into the lateral error (10-15 µm at 3 mm per step, 37 µm at 5 mm per step with an abrupt
+  slow-down), so the transfer needs stiff, heavy and damped gains, not only a high ``|Z(w)|``;
+* the engaged step-mean force is ``(2 / pi) a |Z|`` x 1.00 at M* = 11.6 kg, x 0.94 at 17 kg and
+  x 0.59 at 39 kg (the walls' compliance in series; tested within [0.9, 1.5], [0.8, 1.3],
+  [0.3, 0.8]); the peg's entry through the vibrating chamfer adds transients, so the episode's
+  largest step mean is 1.2-1.4 x the steady value at zeta >= 1 (up to 2.3 x at zeta 0.3; measured
+  in a probe at a = 0.6 mm).
+
+**No fixed (K*, zeta, M*) in the bounds meets both for every draw.** By the formulas alone the
+tracking needs ``|Z| >= 1.4 x 10^5`` N/m at A = 11 N and the jam limit ``|Z| <= 1.2 x 10^5`` N/m
+at a = 0.65 mm; one ``|Z|`` serves a draw only if ``A a <= 50 N x 80 µm x pi / 2 = 6.3 N·mm``.
+With the effects above the window closes: per unit of draw, the best transfer gains (M* 4 x
+Lambda, K* 5000 N/m, zeta 2) err by 7.2 µm/N (all A pass) but press 105 N/mm (only a <= 0.48 mm
+passes, 15 % of the draws), the lightest by 17 µm/N (no A passes) at 56 N/mm (every a passes); in
+between, e.g. M* 1.2 x Lambda, zeta 2: 10.8 µm/N (A <= 7.4 N, 28 %) and 87 N/mm (a <= 0.57 mm,
+62 %), about 17 % of the draws. **The two-phase schedule** (the card's hand schedule,
+:func:`~impedance_gym.policies.schedules.feeder_insert_hand`): M* 4 x Lambda, K* 5000 N/m, zeta 2
+laterally until contact, then M* at its low bound (0.75 x Lambda, floored to about 7 kg), K*
+500 N/m, zeta 1, meets both for every draw (63 N/mm in contact: a <= 0.79 mm). The gain rate
+limit (a factor 2 per step) takes 3 steps from the one to the other; the first touch of a heavy
+peg on the vibrating chamfer bounces it off for about that long (measured), which is why the
+switch can wait for the contact. Vertically stiff (5000 N/m) throughout to push.
 
 The scripted baseline (:class:`~impedance_gym.policies.scripted.FeederGuardedInsert`) is
-force-aware: it never moves laterally before contact, descends (at most 5 mm per step, so the
-transfer lasts at least 0.5 s, 0.3 s beyond the fade-in: it cannot be raced), slows near the
-observed hole top, stops at the first observed force above its threshold (the F/T reads the
-tool vibration's A too: the threshold must exceed 8 N), then regulates the pressing force with
-an admittance on the virtual target. It satisfies the oracle's force-aware trajectory interface
+force-aware: it never moves laterally before contact, descends (at most 5 mm per step, the
+trajectory scale, so the transfer lasts at least 0.5 s, 0.3 s beyond the fade-in: it cannot be
+raced), slows near the observed hole top, stops at the first observed force above its threshold
+(14 N: the F/T reads the tool vibration's A, up to 11 N), then regulates the pressing force
+(30 N: the walls' friction, 0.4 x the lateral ripple, resists the insertion) with an admittance on
+the virtual target. It satisfies the oracle's force-aware trajectory interface
 (``SEARCH_SPACE``), so the best fixed gains get the best trajectory of that family.
 
 Reflected inertia: the base's ``armature_scale`` defaults to 0.02 here, as on PegInHole-v1, for
 the same reason (robosuite's ``5 / (i + 1)`` kg·m² rotor inertia makes the tip's Lambda 21-43 kg,
 and the floor then keeps M* above 13 kg: the light phase could not go below ``|Z|`` = 1.2 x 10^5
 N/m; see PegInHole-v1's spec).
+
+## Gap (issue 27): measured before the oracle's force-aware line
+
+Measured by (from the worktree's parent; 584 s on 2 cores shared with four other jobs)::
+
+    PYTHONPATH=. python impedance_gym/tests/feeder_gap.py --out runs/feeder_gap.json
+
+Both sides run :class:`~impedance_gym.policies.scripted.FeederGuardedInsert` and the same vertical
+(5000 N/m, zeta 1, M* 1 x Lambda) and rotational (50 N·m/rad, zeta 1) gains; the fixed side's lateral
+(K*, zeta, M*) is the best of a 24-point grid (K* 500, 5000 N/m x zeta 0.5, 1, 2 x M* 0.75, 1.2, 2,
+4 x Lambda; 10 selection episodes each, seeds 20000-20009), whose 4 best each also tried the two
+other trajectory variants of the script (slower approach; stronger press); the schedule tried the
+same three trajectories. Evaluation: n = 50, seeds 90000-90049 (disjoint), the same seeds for both.
+
+| configuration | success (95 % Wilson) | tracking violated | jammed | median largest step-mean lateral force (N) |
+|---|---|---:|---:|---:|
+| best fixed (K* 5000 N/m, zeta 1, M* 2 x Lambda; default trajectory) | 0.04 [0.01, 0.13] | 0.72 | 0.80 | 51.6 |
+| hand schedule (default trajectory) | **0.96** [0.87, 0.99] | 0.04 | 0 | 34.5 |
+| hand - best fixed (paired, bootstrap 95 %) | **+0.92** [+0.84, +0.98] | | | |
+
+In hindsight, on the evaluation episodes themselves (a check that favours the fixed gains), the
+next selection candidates reach 0.10 [0.04, 0.21] (M* 1.2 x Lambda, zeta 2), 0.06 (2 x Lambda,
+zeta 2), 0.02 (2 x Lambda, zeta 0.5) and 0 (4 x Lambda, zeta 2, the schedule's free phase held:
+jammed in 92 %); the schedule beats the best of them by +0.86 [+0.76, +0.94]. On the selection
+episodes every grid point either violates the tolerance or jams:
+
+| K* (N/m) | zeta | M* / Lambda | success | tracking violated | jammed | median max error (µm) | median max force (N) |
+|---:|---:|---:|---:|---:|---:|---:|---:|
+| 500 | 0.5, 1, 2 | 0.75 | 0 | 1.0 | 0 | 305, 267, 218 | 30.4, 30.4, 29.8 |
+| 500 | 0.5, 1, 2 | 4 | 0 | 1.0, 1.0, 0.9 | 1.0 | 145, 133, 118 | 56.4, 65.8, 56.4 |
+| 5000 | 0.5 | 0.75, 1.2, 2, 4 | 0, 0, 0.1, 0 | 1.0, 1.0, 0.8, 0.7 | 0, 0, 0.7, 1.0 | 164, 128, 97, 92 | 27.0, 38.1, 50.4, 56.5 |
+| 5000 | 1 | 0.75, 1.2, 2, 4 | 0, 0, 0.2, 0 | 1.0, 1.0, 0.7, 0.4 | 0, 0, 0.7, 1.0 | 144, 113, 90, 79 | 30.9, 40.1, 51.7, 61.9 |
+| 5000 | 2 | 0.75, 1.2, 2, 4 | 0, 0.1, 0.2, 0 | 1.0, 0.8, 0.3, 0.1 | 0, 0.3, 0.8, 1.0 | 106, 92, 68, 61 | 39.4, 47.8, 56.9, 57.9 |
+
+(The K* = 500 N/m rows at 1.2 and 2 x Lambda are alike: 0 success, tracking violated in 0.9-1.0.)
+The whole gap is the gains': neither failure can be answered by the trajectory (the error circle and
+the transient are the impedance's response to a force the policy cannot cancel at 20 Hz; the
+jam is the impedance's response to a motion it cannot follow), and the fixed side's trajectory
+variants changed its selection success by at most 0.1. The official ``impedance-gym oracle`` (with
+the force-aware trajectory line of issue 27, part 1) is still to be run on this task; it needs
+``--gains variable_full`` (its default is ``variable_kd``) and M* grid values as multiples of Lambda
+(``--grid-M lateral=0.75,1.2,2,4``: the relative bounds make ``PhaseGains.M`` ratios).
 
 ## Action space, observation space
 
@@ -117,14 +172,14 @@ PegInHole-v0's (same meaning; defaults below where they differ), the base env's
 
 | Parameter             | Default          | Meaning                                                       |
 |-----------------------|------------------|---------------------------------------------------------------|
-| feeder_amplitude      | (0.0004, 0.0007) | range of a, m (uniform per episode), in [0, 5 mm]             |
+| feeder_amplitude      | (0.00045, 0.00065) | range of a, m (uniform per episode), in [0, 5 mm]           |
 | feeder_freq           | 15.0             | Hz                                                            |
-| disturbance_amplitude | (4.0, 8.0)       | range of A, N (uniform per episode), in [0, 200]              |
+| disturbance_amplitude | (6.0, 11.0)      | range of A, N (uniform per episode), in [0, 200]              |
 | disturbance_freq      | 15.0             | Hz                                                            |
 | disturbance_ramp      | 0.2              | fade-in (raised cosine), s                                    |
-| tracking_tolerance    | 6e-5             | largest lateral ``|x* - x|`` before the first contact, m      |
+| tracking_tolerance    | 8e-5             | largest lateral ``|x* - x|`` before the first contact, m      |
 | tracking_penalty      | 5.0              | weight of the ``tracking`` term                               |
-| jam_force             | 40.0             | largest step-mean lateral contact force, N                    |
+| jam_force             | 50.0             | largest step-mean lateral contact force, N                    |
 | clearance             | 0.0001           | hole width minus peg width, m (v0: 0.001)                     |
 | hole_randomisation    | 0.0              | m (v0: 0.005): the fixture stands below the start tip         |
 | hole_position_noise   | 0.0005           | m (v0: 0.002)                                                 |
