@@ -113,15 +113,28 @@ zeta 2), 0.02 (2 x Lambda, zeta 0.5) and 0 (4 x Lambda, zeta 2, the schedule's f
 jammed in 92 %); the schedule beats the best of them by +0.86 [+0.76, +0.94]. On the selection
 episodes every grid point either violates the tolerance or jams:
 
-| K* (N/m) | zeta | M* / Lambda | success | tracking violated | jammed | median max error (µm) | median max force (N) |
-|---:|---:|---:|---:|---:|---:|---:|---:|
-| 500 | 0.5, 1, 2 | 0.75 | 0 | 1.0 | 0 | 305, 267, 218 | 30.4, 30.4, 29.8 |
-| 500 | 0.5, 1, 2 | 4 | 0 | 1.0, 1.0, 0.9 | 1.0 | 145, 133, 118 | 56.4, 65.8, 56.4 |
-| 5000 | 0.5 | 0.75, 1.2, 2, 4 | 0, 0, 0.1, 0 | 1.0, 1.0, 0.8, 0.7 | 0, 0, 0.7, 1.0 | 164, 128, 97, 92 | 27.0, 38.1, 50.4, 56.5 |
-| 5000 | 1 | 0.75, 1.2, 2, 4 | 0, 0, 0.2, 0 | 1.0, 1.0, 0.7, 0.4 | 0, 0, 0.7, 1.0 | 144, 113, 90, 79 | 30.9, 40.1, 51.7, 61.9 |
-| 5000 | 2 | 0.75, 1.2, 2, 4 | 0, 0.1, 0.2, 0 | 1.0, 0.8, 0.3, 0.1 | 0, 0.3, 0.8, 1.0 | 106, 92, 68, 61 | 39.4, 47.8, 56.9, 57.9 |
+Success / tracking violated / jammed (fractions of 10 episodes):
 
-(The K* = 500 N/m rows at 1.2 and 2 x Lambda are alike: 0 success, tracking violated in 0.9-1.0.)
+| K* (N/m) | zeta | M* 0.75 x Lambda | 1.2 x | 2 x | 4 x |
+|---:|---:|---|---|---|---|
+| 500 | 0.5 | 0.0 / 1.0 / 0.0 | 0.0 / 1.0 / 0.2 | 0.0 / 1.0 / 0.8 | 0.0 / 1.0 / 1.0 |
+| 500 | 1 | 0.0 / 1.0 / 0.0 | 0.0 / 1.0 / 0.1 | 0.0 / 1.0 / 0.7 | 0.0 / 1.0 / 1.0 |
+| 500 | 2 | 0.0 / 1.0 / 0.0 | 0.0 / 1.0 / 0.0 | 0.0 / 0.9 / 0.7 | 0.0 / 0.9 / 1.0 |
+| 5000 | 0.5 | 0.0 / 1.0 / 0.0 | 0.0 / 1.0 / 0.0 | 0.1 / 0.8 / 0.7 | 0.0 / 0.7 / 1.0 |
+| 5000 | 1 | 0.0 / 1.0 / 0.0 | 0.0 / 1.0 / 0.0 | 0.2 / 0.7 / 0.7 | 0.0 / 0.4 / 1.0 |
+| 5000 | 2 | 0.0 / 1.0 / 0.0 | 0.1 / 0.8 / 0.3 | 0.2 / 0.3 / 0.8 | 0.0 / 0.1 / 1.0 |
+
+The median largest tracking error and largest step-mean lateral force:
+
+| K* (N/m) | zeta | M* 0.75 x Lambda | 1.2 x | 2 x | 4 x |
+|---:|---:|---|---|---|---|
+| 500 | 0.5 | 305 µm, 30 N | 257 µm, 39 N | 303 µm, 52 N | 145 µm, 56 N |
+| 500 | 1 | 267 µm, 30 N | 207 µm, 38 N | 233 µm, 53 N | 133 µm, 66 N |
+| 500 | 2 | 218 µm, 30 N | 167 µm, 40 N | 174 µm, 51 N | 118 µm, 56 N |
+| 5000 | 0.5 | 164 µm, 27 N | 128 µm, 38 N | 97 µm, 50 N | 92 µm, 56 N |
+| 5000 | 1 | 144 µm, 31 N | 113 µm, 40 N | 90 µm, 52 N | 79 µm, 62 N |
+| 5000 | 2 | 106 µm, 39 N | 92 µm, 48 N | 68 µm, 57 N | 61 µm, 58 N |
+
 The whole gap is the gains': neither failure can be answered by the trajectory (the error circle and
 the transient are the impedance's response to a force the policy cannot cancel at 20 Hz; the
 jam is the impedance's response to a motion it cannot follow), and the fixed side's trajectory
