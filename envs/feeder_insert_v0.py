@@ -138,10 +138,39 @@ The median largest tracking error and largest step-mean lateral force:
 The whole gap is the gains': neither failure can be answered by the trajectory (the error circle and
 the transient are the impedance's response to a force the policy cannot cancel at 20 Hz; the
 jam is the impedance's response to a motion it cannot follow), and the fixed side's trajectory
-variants changed its selection success by at most 0.1. The official ``impedance-gym oracle`` (with
-the force-aware trajectory line of issue 27, part 1) is still to be run on this task; it needs
-``--gains variable_full`` (its default is ``variable_kd``) and M* grid values as multiples of Lambda
-(``--grid-M lateral=0.75,1.2,2,4``: the relative bounds make ``PhaseGains.M`` ratios).
+variants changed its selection success by at most 0.1.
+
+## Oracle (issue 27): a trajectory-proof gap
+
+Measured by (1118 s on 2 cores shared with four other jobs; it needs ``--gains variable_full``, the
+oracle's default being ``variable_kd``, and M* grid values as multiples of Lambda: the relative bounds
+make ``PhaseGains.M`` ratios)::
+
+    impedance-gym oracle --env impedance_gym/FeederInsert-v0 --gains variable_full --episodes 50 \
+        --select-episodes 10 --search-episodes 4 --budget 6000 --top-k 3 \
+        --grid-K lateral=500,5000 vertical=5000 rotation=50 --grid-zeta 0.5 1 2 \
+        --grid-M lateral=0.75,1.2,2,4 vertical=1 --out runs/oracle/feeder_v0
+
+(24-point grid, 14 754 env steps; each CMA-ES search 20 trials of a 6000-step budget; n = 50
+evaluation episodes on seed 0, selection on seed 1, search on seed 2; the scripted trajectory is the
+force-aware :class:`~impedance_gym.policies.scripted.FeederGuardedInsert` at its defaults, the
+force-aware lines search its 9 params jointly with the gains.)
+
+| configuration | success | peak force (N) |
+|---|---|---|
+| best fixed (K* 5000 N/m, zeta 2, M* 0.75 / 0.75 / 1 x Lambda; 0 on every grid point's selection) | 0.02 [0, 0.06] | 194 [178, 212] |
+| best fixed, force-aware trajectory searched jointly (trial 4) | 0 [0, 0] | 158 [149, 166] |
+| hand schedule (best schedule on the selection episodes, 0.7 there) | **0.94** [0.86, 1] | 208 [191, 228] |
+| optimised schedule (CMA-ES on the return, trial 0) | 0.70 [0.56, 0.82] | 223 [203, 243] |
+| optimised schedule, force-aware trajectory (trial 3) | 0.58 [0.44, 0.72] | 243 [216, 271] |
+| hand - best fixed (paired) | **+0.92** [0.84, 0.98]: gap | +14 [-7, 33]: no gap |
+| hand - best fixed, force-aware trajectory (paired) | **+0.94** [0.86, 1]: gap | +51 [31, 72]: no gap |
+
+Verdict on success: **trajectory-proof gap**. The peak force (the impacts of the arm's inertia on the
+vibrating chamfer, 150-250 N for a few ms) has no gap; the task's force criterion is the step mean.
+(The oracle's CMA-ES maximises the return, so its schedules lose success against the hand one.)
+
+
 
 ## Action space, observation space
 
