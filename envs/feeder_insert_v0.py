@@ -158,7 +158,7 @@ force-aware lines search its 9 params jointly with the gains.)
 
 | configuration | success | peak force (N) |
 |---|---|---|
-| best fixed (K* 5000 N/m, zeta 2, M* 0.75 / 0.75 / 1 x Lambda; 0 on every grid point's selection) | 0.02 [0, 0.06] | 194 [178, 212] |
+| best fixed (K* 5000 N/m, zeta 2, M* 0.75 / 0.75 / 1 x Lambda) | 0.02 [0, 0.06] | 194 [178, 212] |
 | best fixed, force-aware trajectory searched jointly (trial 4) | 0 [0, 0] | 158 [149, 166] |
 | hand schedule (best schedule on the selection episodes, 0.7 there) | **0.94** [0.86, 1] | 208 [191, 228] |
 | optimised schedule (CMA-ES on the return, trial 0) | 0.70 [0.56, 0.82] | 223 [203, 243] |
@@ -166,6 +166,7 @@ force-aware lines search its 9 params jointly with the gains.)
 | hand - best fixed (paired) | **+0.92** [0.84, 0.98]: gap | +14 [-7, 33]: no gap |
 | hand - best fixed, force-aware trajectory (paired) | **+0.94** [0.86, 1]: gap | +51 [31, 72]: no gap |
 
+Every grid point scored 0 success on the selection episodes (the best fixed is the best by return).
 Verdict on success: **trajectory-proof gap**. The peak force (the impacts of the arm's inertia on the
 vibrating chamfer, 150-250 N for a few ms) has no gap; the task's force criterion is the step mean.
 (The oracle's CMA-ES maximises the return, so its schedules lose success against the hand one.)
