@@ -127,6 +127,38 @@ oracle found no gap: best fixed (K* 150 / 1000 N/m, zeta 1.5) 0.92 [0.84, 0.98] 
 0.90 [0.82, 0.98], optimised 0.90 (45-point grid, n = 50, 802 s): both of a fixed K*'s failure modes there,
 coasting into a high hole and crushing a high hole's part, hit the same (high) holes, and a middle K*z avoids both.
 
+### With the force-aware trajectory (issue 27): a trajectory gap
+The same command with the oracle's force-aware lines (the card's
+:class:`~impedance_gym.policies.force_aware.PegGuardedInsert`: align over the observed hole and keep aligning on
+the way down, descend fast to 1.3 cm above the nominal top, then a guarded descent at ``approach_speed`` until the
+F/T force along -z exceeds ``contact_threshold``, then admittance on that force toward ``force_ref``; CMA-ES over
+the fixed K* (3 groups), zeta and its 6 params jointly from the best grid point and the family's defaults, 22
+trials, 12 515 env steps; the schedule family and the same params from the best scripted schedule, 25 trials,
+12 077 env steps; 1469 s on a CPU shared with other jobs; the three scripted lines are the table's above, re-run):
+``impedance-gym oracle --env impedance_gym/PegInHole-v1 --episodes 50 --select-episodes 10 --search-episodes 4
+--budget 12000 --top-k 3 --grid-K lateral=150,500,1500 vertical=500,1000,1500,2000,2500,3500,5000 rotation=50
+--grid-zeta 0.7 1 1.5 --out runs/oracle/peg_v1_traj``
+
+=================================================  ====================  ====================  ===================
+configuration                                      success               peak force (N)        time to success (s)
+=================================================  ====================  ====================  ===================
+best fixed, scripted (as above)                    0.42 [0.28, 0.56]     49.1 [45.7, 52.4]     6.39 (n=35)
+optimised schedule, scripted (trial 13; best)      0.88 [0.78, 0.96]     35.5 [34.4, 36.8]     6.09 (n=44)
+best fixed, force-aware trajectory (trial 0)       **0.96** [0.90, 1.00] 43.4 [42.7, 44.2]     5.83 (n=48)
+optimised schedule, force-aware (trial 10)         0.90 [0.80, 0.98]     46.9 [45.5, 48.8]     4.65 (n=45)
+best schedule - best fixed, scripted (paired)      +0.46 [0.32, 0.60]    -13.6 [-16.9, -10.3]  -0.52: no gap
+best schedule - best fixed, force-aware (paired)   -0.08 [-0.16, -0.02]  -7.9 [-9.0, -6.7]     +0.24: no gap
+  relative, verdict                                -8 %: **trajectory    18 %: **trajectory    no gap
+                                                   gap**                 gap**
+=================================================  ====================  ====================  ===================
+
+The best fixed gains on the force-aware trajectory are the grid's (K* 500 / 500 / 2500 N/m, 50 N·m/rad, zeta 1.5)
+with the family's defaults (CMA-ES's trial 0 won the selection: approach 1 cm/s, threshold 3 N, admittance
+1e-4 m/N per step toward 42 N, at most 2 cm/s, no force filter). Those defaults were set by hand on 8-12
+episodes of seed 90 at these gains (disjoint from the oracle's seeds), as a hand schedule is. **The whole of this
+task's gap is the trajectory's**: a trajectory that moves its target on the measured insertion force seats the
+part at a fixed K*z whatever the hidden height, and beats every schedule tried.
+
 ## Version history
 * v1: initial release (issue 12).
 """

@@ -99,6 +99,31 @@ n = 50 evaluation episodes, seed 0; 212 s on 2 cores shared with a training run)
 | hand schedule (= optimised: CMA-ES found no better) | **1.00** [1, 1] | 1.94 [1.88, 1.99] | **12.8** [12.1, 13.4] |
 | hand − best fixed (paired) | +0.96 [0.90, 1.00]: **gap** | +0.05 (n=2): no gap | −7.4 [−8.1, −6.7], 37 %: **gap** |
 
+### With the force-aware trajectory (issue 27): trajectory-proof on success
+
+The same command with the oracle's force-aware lines (the card's
+:class:`~impedance_gym.policies.force_aware.UnitMassGuardedAdmittance`: full speed to 2.5 sigma before the
+estimate, a guarded approach, then admittance on the force reading; CMA-ES over the fixed (K*, zeta) and its 7
+params jointly from the best grid point, 76 trials, 60 195 env steps; the schedule family and the same params
+from the hand schedule, 80 trials, 60 694 env steps; 1319 s on a CPU shared with other jobs)::
+
+    impedance-gym oracle --env impedance_gym/UnitMass-v1 --episodes 50 --select-episodes 30 \
+        --search-episodes 10 --budget 60000 --top-k 5 --out runs/oracle/unitmass_v1_traj
+
+| configuration | success | time to success (s) | peak force (N) |
+|---|---|---|---|
+| best fixed (K* 448.1 N/m, zeta 2), scripted | 0.04 [0, 0.10] | 2.1 (n=2) | 20.2 [19.8, 20.6] |
+| hand schedule (best schedule), scripted | **1.00** [1, 1] | 1.94 [1.88, 1.99] | 12.8 [12.1, 13.4] |
+| best fixed (K* 1816 N/m, zeta 1.65), force-aware trajectory | 0.00 [0, 0] | - | 13.6 [13.3, 13.9] |
+| schedule, force-aware trajectory (kept its start) | 1.00 [1, 1] | 2.49 [2.43, 2.55] | 11.4 [11.0, 11.8] |
+| hand − best fixed, scripted (paired) | +0.96 [0.90, 1.00]: **gap** | +0.05: no gap | −7.4 [−8.1, −6.7], 37 %: gap |
+| hand − best fixed, force-aware (paired) | +1.00 [1, 1]: **gap** | (n=0) | −0.82 [−1.48, −0.18], 6 %: no gap |
+| verdict | **trajectory-proof gap** | no gap | trajectory gap |
+
+On success the gap survives the best trajectory found: no fixed (K*, zeta) meets both vibrations, whatever the
+virtual trajectory (it does not enter the tracking error's dynamics). The peak-force gap is a trajectory gap:
+the admittance trajectory presses to about 10 N at a fixed K* too (while failing the tracking tolerance).
+
 ## Version History
 
 * v1: new (issue 12), beside v0 (which stays the learning-sanity task and a control).
