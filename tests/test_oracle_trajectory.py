@@ -94,3 +94,26 @@ def test_no_force_aware_skips_the_lines(tmp_path) -> None:
     results = run_oracle(settings, tmp_path)
     assert "trajectory" not in results and len(results["configurations"]) == 3
     assert not (tmp_path / "search_fixed_traj.csv").exists()
+
+
+def test_a_candidate_keeps_its_trajectory_through_results_json(tmp_path) -> None:
+    import gymnasium as gym
+
+    from impedance_gym.eval.oracle import Candidate, fixed_candidate, make_policy, oracle_run
+    from impedance_gym.policies.force_aware import UnitMassGuardedAdmittance
+
+    env = gym.make(UNIT_MASS_V1, gains="variable_kd")
+    try:
+        fixed = fixed_candidate(env, {"K": {"axis": 500.0}}, label="best fixed (K 500)")
+        traj = Candidate("fa", "fixed_traj", fixed=fixed.fixed, trajectory={"force_ref": 11.0})
+        back = Candidate.from_description(json.loads(json.dumps(traj.describe())))
+        assert back == Candidate("fa", "fixed_traj", fixed=fixed.fixed, trajectory={"force_ref": 11.0})
+        policy = make_policy(back, env)
+        assert isinstance(policy.policy, UnitMassGuardedAdmittance) and policy.policy.force_ref == 11.0
+        assert "trajectory" not in fixed.describe()  # the scripted lines' descriptions are unchanged
+        # An oracle run's reader still gets the scripted best fixed gains, whatever follows them.
+        results = {"settings": {}, "best_schedule": "fa", "configurations": [fixed.describe(), traj.describe()]}
+        (tmp_path / "results.json").write_text(json.dumps(results))
+        assert oracle_run(tmp_path)[1] == fixed
+    finally:
+        env.close()
