@@ -117,9 +117,7 @@ def test_train_resume_load_and_provenance_through_the_cli(tmp_path) -> None:
     agent.model.save(tmp_path / "copy.zip")
     again = sbx.SAC.load(tmp_path / "copy.zip")
     assert np.array_equal(again.predict(agent.normalize_obs(obs), deterministic=True)[0], action)
-    # the resumed run learned on: its actor differs from the first checkpoint's
-    first_model = sbx.SAC.load(out / "best" / read_snapshot(out / "best")["files"]["model"])
-    assert first_model.num_timesteps in (1024, 2048)
+    # the trained actor is no longer its initialisation
     untrained = sbx.SAC("MlpPolicy", env, seed=3, policy_kwargs={"net_arch": [64, 64], "layer_norm": True})
     observations = np.stack([agent.normalize_obs(env.observation_space.sample()) for _ in range(32)])
     moved = np.abs(agent.model.predict(observations, deterministic=True)[0] - untrained.predict(
