@@ -124,6 +124,13 @@ def test_train_resume_load_and_provenance_through_the_cli(tmp_path) -> None:
         observations, deterministic=True)[0])  # fmt: skip
     assert moved.max() > 1e-3
     env.close()
+    # eval --workers 2 of an sbx agent finishes: forked workers of a process running JAX's threads deadlocked
+    evaluation = run_cli(
+        "eval", "--env", UNIT_MASS_V1, "--agents", str(out), "--fixed-gains", "--episodes", "2", "--seeds", "20",
+        "21", "--workers", "2", "--out", str(tmp_path / "eval"), timeout=600,
+    )  # fmt: skip
+    assert evaluation.returncode == 0, evaluation.stderr
+    assert (tmp_path / "eval" / "summary.csv").is_file()
 
 
 @pytest.mark.slow  # a learning run (~40 CPU-s): the slow tier

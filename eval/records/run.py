@@ -8,7 +8,9 @@ and keeps it for later chunks). Every chunk runs through the one rollout
 loop, :func:`impedance_gym.policies.rollout`, so episode i of seed s is reset
 with seed ``1000 * s + i`` wherever it runs: the records do not depend on
 ``workers`` (tests/test_eval_cli.py checks it). With ``workers=1`` everything
-runs in this process.
+runs in this process, and so it does once JAX is loaded here (an sbx agent):
+a fork of a process whose JAX threads run deadlocks (JAX warns so, and the
+workers of ``eval --workers 2`` with two sbx agents hung at 0 % CPU).
 
 Progress: a tqdm bar per configuration, advanced per episode (shown when
 stderr is a terminal), and ``on_done(label, records)`` called once per
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import multiprocessing
 import queue
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
@@ -127,7 +130,7 @@ def run_records(
 
     work = chunks(len(configs), list(seeds), episodes, workers)
     try:
-        if workers == 1 or len(work) == 1:
+        if workers == 1 or len(work) == 1 or "jax" in sys.modules:  # see the module docstring
             ticks: queue.SimpleQueue[int] = queue.SimpleQueue()
             _init_worker(configs, ticks)
             try:
