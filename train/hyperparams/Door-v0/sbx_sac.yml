@@ -5,8 +5,9 @@
 # Demonstrations (run.demo_episodes, train.demonstrations): 20 episodes of the task's scripted baseline at
 # the fixed gains seed the replay buffer and every update's batch is half demonstrations, half online
 # data (run.demo_ratio 0.5). Residual learning on the same baseline (ResidualWrapper, gain_origin fixed, x0.05
-# as ppo.yml): the zero action is the baseline at the fixed gains, so a demonstration is the zero residual and
-# both sides start where the fixed-gain agent is. learning_starts 0: no uniform-random warm-up (it would put
+# as ppo.yml): the zero action is the baseline at the fixed gains, so a demonstration is the zero residual. sbx's
+# initial actor is near zero, not at it (on UnitMass-v1 it cost the learned side its first ~5k steps, see
+# docs/training.md). learning_starts 0: no uniform-random warm-up (it would put
 # random gains in front of the learned side; the policy's initial std is 0.05, sbx's log_std_init -3).
 # hyperparams: one rl-zoo3 entry; run: impedance-gym train's own settings, in environment steps summed over the envs.
 hyperparams:

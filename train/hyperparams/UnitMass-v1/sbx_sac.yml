@@ -5,8 +5,10 @@
 # Demonstrations (run.demo_episodes, train.demonstrations): 20 episodes of the task's scripted baseline
 # (UnitMassGuardedPress) at the fixed gains seed the replay buffer; every update's batch is half
 # demonstrations, half online data (run.demo_ratio 0.5). Residual learning on that baseline (ResidualWrapper,
-# gain_origin fixed, x0.2): a demonstration is the zero residual; both sides start at the fixed-gain baseline.
-# learning_starts 0: no uniform-random warm-up. gamma and tau as UnitMass-v0's sac.yml.
+# gain_origin fixed, x0.2): a demonstration is the zero residual. sbx's initial actor is near zero, not at it:
+# its deterministic actions (|a| <= 0.09) returned -946 on an episode where the zero residual returned -49, and
+# the variable_kd run's first training episodes returned about -900 (docs/training.md). learning_starts 0: no
+# uniform-random warm-up. gamma and tau as UnitMass-v0's sac.yml.
 # hyperparams: one rl-zoo3 entry; run: impedance-gym train's own settings, in environment steps summed over the envs.
 hyperparams:
   n_timesteps: 300000
