@@ -23,6 +23,7 @@ import pytest
 
 import impedance_gym
 from impedance_gym.train.config import (
+    ALGOS,
     env_ids,
     read_hyperparams_file,
     recorded_hyperparams_file,
@@ -171,7 +172,7 @@ def test_shipped_records_name_existing_hyperparams():
     for path in (ROOT / "docs" / "training").glob("*.json"):
         recorded.append(json.loads(path.read_text(encoding="utf-8"))["config"]["hyperparams_file"])
     assert len(recorded) == len(list((ROOT / "policies/pretrained").iterdir())) + 6
-    valid = {recorded_hyperparams_file(i, a) for i in env_ids() for a in ("ppo", "sac", "td3")}
+    valid = {recorded_hyperparams_file(i, a) for i in env_ids() for a in ALGOS}
     assert set(recorded) <= valid
     assert all(resolve_hyperparams_file(r).is_file() for r in recorded)
 
