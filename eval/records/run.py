@@ -8,9 +8,9 @@ and keeps it for later chunks). Every chunk runs through the one rollout
 loop, :func:`impedance_gym.policies.rollout`, so episode i of seed s is reset
 with seed ``1000 * s + i`` wherever it runs: the records do not depend on
 ``workers`` (tests/test_eval_cli.py checks it). With ``workers=1`` everything
-runs in this process, and so it does once JAX is loaded here (an sbx agent):
-a fork of a process whose JAX threads run deadlocks (JAX warns so, and the
-workers of ``eval --workers 2`` with two sbx agents hung at 0 % CPU).
+runs in this process, and so it does once JAX has started here (an sbx agent
+loaded): a fork of a process whose JAX threads run deadlocks (JAX warns so,
+and the workers of ``eval --workers 2`` with two sbx agents hung at 0 % CPU).
 
 Progress: a tqdm bar per configuration, advanced per episode (shown when
 stderr is a terminal), and ``on_done(label, records)`` called once per
@@ -130,7 +130,7 @@ def run_records(
 
     work = chunks(len(configs), list(seeds), episodes, workers)
     try:
-        if workers == 1 or len(work) == 1 or "jax" in sys.modules:  # see the module docstring
+        if workers == 1 or len(work) == 1 or _jax_running():
             ticks: queue.SimpleQueue[int] = queue.SimpleQueue()
             _init_worker(configs, ticks)
             try:
@@ -150,6 +150,18 @@ def run_records(
         for bar in bars:
             bar.close()
     return {c.label: out[c.label] for c in configs}
+
+
+def _jax_running() -> bool:
+    """Whether JAX has started its backend (and its threads) in this process, so that a fork may deadlock."""
+    if "jax" not in sys.modules:
+        return False
+    try:
+        from jax._src import xla_bridge
+    except ImportError:
+        return True
+    check = getattr(xla_bridge, "backends_are_initialized", None)
+    return True if check is None else bool(check())
 
 
 def _run_parallel(
