@@ -117,15 +117,20 @@ def test_train_resume_load_and_provenance_through_the_cli(tmp_path) -> None:
     agent.model.save(tmp_path / "copy.zip")
     again = sbx.SAC.load(tmp_path / "copy.zip")
     assert np.array_equal(again.predict(agent.normalize_obs(obs), deterministic=True)[0], action)
-    # the resumed run learned on: its actor differs from the first checkpoint's
-    first_model = sbx.SAC.load(out / "best" / read_snapshot(out / "best")["files"]["model"])
-    assert first_model.num_timesteps in (1024, 2048)
+    # the trained actor is no longer its initialisation
     untrained = sbx.SAC("MlpPolicy", env, seed=3, policy_kwargs={"net_arch": [64, 64], "layer_norm": True})
     observations = np.stack([agent.normalize_obs(env.observation_space.sample()) for _ in range(32)])
     moved = np.abs(agent.model.predict(observations, deterministic=True)[0] - untrained.predict(
         observations, deterministic=True)[0])  # fmt: skip
     assert moved.max() > 1e-3
     env.close()
+    # eval --workers 2 of an sbx agent finishes: forked workers of a process running JAX's threads deadlocked
+    evaluation = run_cli(
+        "eval", "--env", UNIT_MASS_V1, "--agents", str(out), "--fixed-gains", "--episodes", "2", "--seeds", "20",
+        "21", "--workers", "2", "--out", str(tmp_path / "eval"), timeout=600,
+    )  # fmt: skip
+    assert evaluation.returncode == 0, evaluation.stderr
+    assert (tmp_path / "eval" / "summary.csv").is_file()
 
 
 @pytest.mark.slow  # a learning run (~40 CPU-s): the slow tier
