@@ -11,7 +11,7 @@ plugs it into robosuite's controller stack.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Literal
 
 import mujoco
@@ -445,12 +445,24 @@ class ImpedanceArm:
         It acts on the body beyond the wrist sensor, so the sensor feels it as it feels a contact.
         """
         self.external_wrench = None if wrench is None else as_array("wrench", wrench, (6,))
+        self._wrench_profile: Callable[[float], np.ndarray] | None = None  # a constant wrench replaces a profile
         self.data.xfrc_applied[self.tool_body_id] = 0.0
         self._apply_external_wrench()
+
+    def set_external_wrench_profile(self, profile: Callable[[float], np.ndarray] | None) -> None:
+        """Apply a world-frame wrench that changes at every physics step: ``profile(t)`` (t the simulation time, s)
+        gives the [force (N); torque (N·m)] (6,) the next physics step applies at the end effector, beyond the
+        wrist sensor (as :meth:`set_external_wrench`); None clears it. The profile is not validated per step:
+        it must return finite (6,) arrays. While set, the law runs on its Python path (as with any applied
+        wrench)."""
+        self.set_external_wrench(None if profile is None else profile(float(self.data.time)))
+        self._wrench_profile = profile
 
     def _apply_external_wrench(self) -> None:
         if self.external_wrench is None:
             return
+        if self._wrench_profile is not None:
+            self.external_wrench = self._wrench_profile(float(self.data.time))
         d, body = self.data, self.tool_body_id
         force, torque = self.external_wrench[:3], self.external_wrench[3:]
         # xfrc_applied acts at the body's centre of mass: move the torque there.

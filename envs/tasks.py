@@ -154,5 +154,14 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
             ),
         ),
     ),
+    TaskCard(
+        id="impedance_gym/Polish-v0",
+        entry_point="impedance_gym.envs.polish_v0:PolishV0Env",
+        max_episode_steps=200,
+        backend="robosuite",
+        scripted_policy="impedance_gym.policies.polish:PolishForceAware",
+        hand_schedule="impedance_gym.policies.polish:polish_hand",
+        oracle=OracleCard("success", ("success", "force_rmse", "peak_force"), (5.0, 15.0), 15.0),
+    ),
 )
 """Every task impedance_gym ships, in registration order."""

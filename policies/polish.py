@@ -1,0 +1,128 @@
+"""Polish-v0's force-aware scripted trajectory and its hand schedule (:mod:`impedance_gym.envs.polish_v0`).
+
+:class:`PolishForceAware` is the task's scripted baseline *and* its force-aware trajectory (the oracle's
+fixed side gets it too, issue 27): a guarded approach, then force regulation through the virtual target. It
+leaves the gain slices at the env's fixed gains (a schedule overwrites them). :func:`polish_hand` is the
+two-phase schedule of the spec: heavy and damped until the contact, light along the normal after it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from ..control import so3_log
+from ..envs.robosuite_env import WRENCH_SCALE
+from .schedules import PhaseGains, ScheduleParams
+from .scripted import ScriptedPolicy
+
+
+class PolishForceAware(ScriptedPolicy):
+    """Level the tool, transfer at hover height over the trail's nearest marker, descend until the F/T sensor
+    reads ``contact_force``, then follow the nearest unwiped marker while the virtual target's height moves
+    with the force error (admittance): ``dz* = -admittance (F_ref - F_n) / K*z`` per step, at most 2 mm.
+
+    It reads the observation (the F/T normal force, the nearest marker, the end effector relative to the
+    nominal top) and, like the other arm baselines, the virtual target and the flat orientation from the env.
+    The approach's lateral speed changes by at most ``max_step_change`` per step: a jerk of the virtual target
+    shakes the tool at the policy rate, which the tracking check (about the step's mean) would count.
+
+    Args (each with a default: CMA-ES's start; :attr:`SEARCH_SPACE` gives the searched ranges):
+        transfer_speed: largest lateral target move per step in free motion, m.
+        hover_height: height above the nominal top of the transfer, m.
+        approach_speed: descent per step of the guarded approach, m.
+        contact_force: observed normal force that ends the approach, N (above the spindle's force, which the
+            sensor also reads in free motion).
+        force_ref: the normal force the admittance aims at, N.
+        admittance: fraction of the force error's spring offset ``(F_ref - F_n) / K*z`` moved per step.
+        polish_speed: largest lateral target move per step in contact, m.
+        max_step_change: largest change per step of the target's move in free motion, m.
+        turn_rate: largest turn of the target per step, rad.
+    """
+
+    SEARCH_SPACE: ClassVar[Mapping[str, tuple]] = {
+        "transfer_speed": (0.002, 0.012),
+        "approach_speed": (0.0005, 0.004),
+        "contact_force": (14.0, 25.0),
+        "force_ref": (7.0, 13.0),
+        "admittance": (0.05, 0.6, "log"),
+        "polish_speed": (0.002, 0.012),
+    }
+
+    def __init__(
+        self,
+        env: gym.Env,
+        transfer_speed: float = 0.006,
+        hover_height: float = 0.03,
+        approach_speed: float = 0.001,
+        contact_force: float = 16.0,
+        force_ref: float = 10.0,
+        admittance: float = 0.3,
+        polish_speed: float = 0.006,
+        max_step_change: float = 0.0005,
+        turn_rate: float = 0.005,
+    ) -> None:
+        super().__init__(env)
+        self.transfer_speed, self.hover_height = float(transfer_speed), float(hover_height)
+        self.approach_speed, self.contact_force = float(approach_speed), float(contact_force)
+        self.force_ref, self.admittance = float(force_ref), float(admittance)
+        self.polish_speed, self.max_step_change = float(polish_speed), float(max_step_change)
+        self.turn_rate = float(turn_rate)
+        layout = self.unwrapped.observation_layout
+        self._normal_index = layout["wrench"].start + 2  # obs holds wrench / WRENCH_SCALE; F_n = -F_z
+        task = self.unwrapped.task_observation_layout
+        start = layout["task"].start
+        self._offset = slice(start + task["table_offset"].start, start + task["table_offset"].stop)
+        self._marker = slice(start + task["nearest_marker"].start, start + task["nearest_marker"].stop)
+        self.reset()
+
+    def reset(self) -> None:
+        self._landed = False
+        self._last_step = np.zeros(3)
+
+    def action(self, obs: np.ndarray) -> np.ndarray:
+        env = self.unwrapped
+        target = env.arm.target
+        _, rotation = env._ee_pose()
+        action = np.zeros(env.action_space.shape)
+        scale_p, scale_r = env.trajectory_scale
+        turn = so3_log(env.flat_rotation @ target.rotation.T)
+        action[3:6] = np.clip(turn, -self.turn_rate, self.turn_rate) / scale_r  # slow: a fast turn shakes the tip
+        normal = -float(obs[self._normal_index]) * WRENCH_SCALE[2]
+        self._landed = self._landed or normal > self.contact_force
+        marker = np.asarray(obs[self._marker], dtype=np.float64)  # nearest unwiped marker minus the tool, m
+        # the target's height above the nominal top: the tool's observed height plus the target's offset
+        height = float(obs[self._offset][2]) + (target.position[2] - env._ee_pose()[0][2])
+        step = np.zeros(3)
+        speed = self.polish_speed if self._landed else self.transfer_speed
+        step[:2] = np.clip(marker[:2] + (env._ee_pose()[0][:2] - target.position[:2]), -speed, speed)
+        if self._landed:
+            stiffness = float(env.gains_in_force()["K"][2])
+            step[2] = np.clip(-self.admittance * (self.force_ref - normal) / stiffness, -0.002, 0.002)
+        else:
+            level = -rotation[2, 2] > np.cos(np.radians(1.5))
+            over = np.linalg.norm(marker[:2]) < 0.01
+            goal = self.hover_height - height
+            step[2] = np.clip(goal, -self.transfer_speed, self.transfer_speed)
+            if level and over:
+                step[2] = -self.approach_speed
+        change = np.clip(step - self._last_step, -self.max_step_change, self.max_step_change)
+        if self._landed:  # the force loop's height moves are not rate limited
+            change[2] = step[2] - self._last_step[2]
+        step = self._last_step = self._last_step + change
+        action[:3] = np.clip(step / scale_p, -1, 1)
+        return action
+
+
+def polish_hand(env: gym.Env) -> ScheduleParams:
+    """Polish-v0 (``gains="variable_full"``): heavy and damped on every translational axis until the observed
+    force first exceeds 16 N (M* 4 Lambda, zeta 2: the spindle's vibration stays within the tolerance), then
+    light along the normal (M* 0.75 Lambda, zeta 0.3: the workpiece's vibration passes with a small force
+    ripple) and still heavy in the tangent plane. M* values are ratios to the arm's inertia (the arm's
+    ``gain_bounds["M"]``). K* as the env's fixed gains; no force loop (the trajectory regulates the force)."""
+    heavy = PhaseGains(damping_ratio={"lateral": 2.0, "vertical": 2.0}, M={"lateral": 4.0, "vertical": 4.0})
+    light = PhaseGains(damping_ratio={"lateral": 2.0, "vertical": 0.3}, M={"lateral": 4.0, "vertical": 0.75})
+    return ScheduleParams(free=heavy, contact=light, contact_threshold=16.0)
