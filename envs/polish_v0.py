@@ -12,20 +12,38 @@ import numpy as np
 from ..control.exceptions import InvalidTaskArgumentError
 from .scenes.polish import SHAKER_JOINT, ImpedancePolishScene, shaker_state, shaker_stiffness
 from .task_terms import in_range, interval, non_negative, positive, reward_weights
-from .wipe_v0 import CONTACT_THRESHOLD
 from .wipe_v1 import WipeV1Env
 
 TOUCH_THRESHOLD = 0.5
 """N: a true contact force on the tool above this is the first touch, which stops the spindle."""
 
 
-def spindle_force(amplitude: float, phase: float, freq: float, ramp: float, time: float) -> np.ndarray:
-    """The spindle's imbalance force (N, world frame, (3,)) at ``time`` (s) since the episode began: a vector of
-    magnitude ``A`` turning in the x-z plane, ``A (cos(w t + phi), 0, sin(w t + phi))`` (the spindle's axis along
-    y), faded in by a raised cosine over ``ramp`` s (exactly 1 from then on)."""
+def spindle_force(amplitude: float, phase: float, freq: float, ramp: float, time: float) -> float:
+    """The spindle's axial vibration force (N, along world z, the tool's normal) at ``time`` (s) since the episode
+    began: ``A sin(w t + phi)``, faded in by a raised cosine over ``ramp`` s (exactly 1 from then on)."""
     envelope = 0.5 - 0.5 * math.cos(math.pi * min(time, ramp) / ramp)
-    angle = 2.0 * math.pi * freq * time + phase
-    return envelope * amplitude * np.array([math.cos(angle), 0.0, math.sin(angle)])
+    return envelope * amplitude * math.sin(2.0 * math.pi * freq * time + phase)
+
+
+def lock_in(times: np.ndarray, values: np.ndarray, freq: float) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares fit of ``c + d t + a cos(w t) + b sin(w t)`` to ``values`` (n,) or (n, k) at ``times`` (n,)
+    (s): returns ``(c, (a, b))``, the offset (k,) and the (2, k) quadrature amplitudes at ``freq`` (Hz). The
+    offset and the trend take what varies slower; over whole periods of ``freq`` and of the 20 Hz policy rate
+    (4 steps at 25 Hz: 5 and 4 periods), the policy rate's harmonics (the virtual trajectory's per-step pattern)
+    do not enter ``(a, b)``."""
+    t = times - times[0]
+    omega = 2.0 * math.pi * freq
+    basis = np.column_stack((np.ones_like(t), t, np.cos(omega * t), np.sin(omega * t)))
+    coef, *_ = np.linalg.lstsq(basis, values, rcond=None)
+    return coef[0], coef[2:4]
+
+
+def vibration_amplitude(samples: np.ndarray, freq: float) -> float:
+    """The tool's vibration at the spindle frequency in a window of tracking errors: ``samples`` (n, 4) rows
+    ``(t (s), e_x, e_y, e_z (m))``, ``e = x* - x``: the semi-major axis (m) of the ellipse :func:`lock_in` fits
+    at ``freq`` (its largest excursion; ``|e_z|``'s amplitude for the axial spindle)."""
+    _, quadrature = lock_in(samples[:, 0], samples[:, 1:], freq)
+    return float(np.linalg.svd(quadrature.T, compute_uv=False)[0])
 
 
 class PolishV0Env(WipeV1Env):
@@ -37,17 +55,20 @@ class PolishV0Env(WipeV1Env):
 
     def _configure_task(
         self,
-        spindle_amplitude: tuple[float, float] = (8.0, 12.0),
-        spindle_freq: float = 20.0,
+        spindle_amplitude: tuple[float, float] = (10.0, 11.0),
+        spindle_freq: float = 25.0,
         spindle_ramp: float = 0.3,
-        vibration_amplitude: tuple[float, float] = (5e-5, 7e-5),
+        vibration_amplitude: tuple[float, float] = (2.0e-5, 2.1e-5),
         vibration_freq: float = 25.0,
-        tracking_tolerance: float = 6e-5,
+        tracking_tolerance: float = 3.0e-5,
         tracking_penalty: float = 1.0,
-        band_grace: int = 10,
-        table_height_range: tuple[float, float] = (-0.01, 0.01),
+        ripple_tolerance: float = 6.6,
+        ripple_penalty: float = 1.0,
+        tracking_window: int = 4,
+        band_grace: int = 20,
+        table_height_range: tuple[float, float] = (-0.005, 0.005),
         force_band: tuple[float, float] = (5.0, 15.0),
-        force_limit: float = 70.0,
+        force_limit: float = 200.0,
         success_fraction: float = 0.5,
         in_band_fraction: float = 0.8,
         **weights: float,
@@ -66,10 +87,16 @@ class PolishV0Env(WipeV1Env):
         self.vibration_range = interval("vibration_amplitude", vibration_amplitude, within=(0.0, 0.002))
         self.vibration_freq = in_range("vibration_freq", vibration_freq, 1.0, 100.0)
         self.tracking_tolerance = positive("tracking_tolerance", tracking_tolerance)
+        if isinstance(tracking_window, bool) or not isinstance(tracking_window, (int, np.integer)) or tracking_window < 1:
+            raise InvalidTaskArgumentError(f"tracking_window must be a positive integer, got {tracking_window!r}")
+        self.tracking_window = int(tracking_window)
         if isinstance(band_grace, bool) or not isinstance(band_grace, (int, np.integer)) or band_grace < 0:
             raise InvalidTaskArgumentError(f"band_grace must be a non-negative integer, got {band_grace!r}")
         self.band_grace = int(band_grace)
-        self.weights.update(reward_weights(tracking=("tracking_penalty", tracking_penalty)))
+        self.ripple_tolerance = positive("ripple_tolerance", ripple_tolerance)
+        self.weights.update(
+            reward_weights(tracking=("tracking_penalty", tracking_penalty), ripple=("ripple_penalty", ripple_penalty))
+        )
         self.spindle_amplitude = self.vibration_amplitude = 0.0
         self.spindle_phase = self.vibration_phase = 0.0
 
@@ -110,11 +137,17 @@ class PolishV0Env(WipeV1Env):
         self._tracking_error_step = 0.0
         self._tracking_error_max = 0.0
         self._tracking_violated = False
+        self._forces_window: list[tuple[float, float]] = []
+        self._windows = self._band_windows = 0
+        self.ripple_max = 0.0
+        self.ripples: list[float] = []  # per judged window, N
+        self.window_means: list[float] = []
 
     def _start_episode(self) -> None:
         super()._start_episode()
+        self._window_samples = self.tracking_window * round(1.0 / (self.control_freq * self.model.opt.timestep))
         self._spindle_start = float(self.data.time)
-        self._spindle_on = True  # also at A = 0: the profile checks the tracking at every physics step
+        # also at A = 0: the profile checks the tracking, then records the contact force, at every physics step
         self.arm.set_external_wrench_profile(self._spindle)
 
     # -- the spindle, at every physics step --------------------------------------------------------
@@ -123,32 +156,45 @@ class PolishV0Env(WipeV1Env):
         this physics step's, after ``mj_step1``)."""
         arm = self.arm
         wrench = np.zeros(6)
-        if self._touched:
-            return wrench
         applied = arm.external_wrench[:3] if arm.external_wrench is not None else 0.0
-        if np.linalg.norm(arm._tool_external_force() - applied) > TOUCH_THRESHOLD:  # cfrc_ext: the last step's
+        contact = arm._tool_external_force() - applied  # cfrc_ext: the last physics step's, less the spindle
+        if self._touched:
+            self._forces_window.append((time, float(contact[2])))  # the part's push on the tool: F_n
+            return wrench
+        if np.linalg.norm(contact) > TOUCH_THRESHOLD:
             self._touched = True
             return wrench
         target = arm.segment.sample(arm.substep * arm.dt).position
-        self._step_errors.append(target - self.data.site_xpos[arm.site_id])
-        wrench[:3] = spindle_force(
+        self._step_errors.append((time, *(target - self.data.site_xpos[arm.site_id])))
+        wrench[2] = spindle_force(
             self.spindle_amplitude, self.spindle_phase, self.spindle_freq, self.spindle_ramp, time - self._spindle_start
         )
         return wrench
 
     def _reward_terms(self) -> dict[str, float]:
-        if self._spindle_on and self._touched:  # the spindle stopped: the compiled law resumes
-            self.arm.set_external_wrench(None)
-            self._spindle_on = False
         terms = super(WipeV1Env, self)._reward_terms()  # Wipe-v0's terms; the in-band count is this class's
-        normal, _ = self._forces()
-        if self._contact_steps or normal > CONTACT_THRESHOLD:
+        terms["ripple"] = 0.0
+        if self._touched:
             self._contact_steps += 1
-            if self._contact_steps > self.band_grace:  # the landing settles first
-                self._band_steps += int(self._band_error(normal) == 0.0)
-        if self._step_errors:  # the vibration: the error about its mean over the step (the lag varies slower)
-            errors = np.array(self._step_errors)
-            self._tracking_error_step = float(np.max(np.linalg.norm(errors - errors.mean(axis=0), axis=1)))
+            if self._contact_steps <= self.band_grace:  # the landing settles first
+                self._forces_window = []
+            elif len(self._forces_window) >= self._window_samples:
+                samples = np.array(self._forces_window)
+                self._forces_window = []
+                mean, quadrature = lock_in(samples[:, 0], samples[:, 1], self.vibration_freq)
+                ripple = float(np.hypot(*quadrature))
+                low, high = self.force_band
+                self.ripple_max = max(self.ripple_max, ripple)
+                self.ripples.append(ripple)
+                self.window_means.append(float(mean))
+                self._windows += 1
+                rippled = ripple > self.ripple_tolerance
+                self._band_windows += int(not rippled and low <= float(mean) <= high)
+                terms["ripple"] = -self.weights["ripple"] if rippled else 0.0
+        if self._touched:
+            self._step_errors = []  # a window the touch cut short is not judged
+        elif len(self._step_errors) >= self._window_samples:
+            self._tracking_error_step = vibration_amplitude(np.array(self._step_errors), self.spindle_freq)
             self._step_errors = []
         violated = self._tracking_error_step > self.tracking_tolerance
         self._tracking_error_max = max(self._tracking_error_max, self._tracking_error_step)
@@ -159,19 +205,13 @@ class PolishV0Env(WipeV1Env):
 
     @property
     def band_fraction(self) -> float:
-        """Fraction of the steps from ``band_grace`` steps after the first contact that were in band (0 before)."""
-        counted = self._contact_steps - self.band_grace
-        return self._band_steps / counted if counted > 0 else 0.0
+        """Fraction of the judged windows in band: mean normal force in the band and ripple within tolerance
+        (0 before the first judged window)."""
+        return self._band_windows / self._windows if self._windows else 0.0
 
     def worst_step_reward(self) -> float:
         """Wipe's, and the ``tracking`` penalty."""
-        return super().worst_step_reward() - self.weights["tracking"]
-
-    def _band_error(self, normal: float) -> float:  # reward term and in-band count: the step's mean and peak
-        low, high = self.force_band
-        arm = self.arm
-        mean, peak = arm.mean_contact_force, arm.peak_contact_force
-        return max(0.0, low - mean) + max(0.0, peak - high)
+        return super().worst_step_reward() - self.weights["tracking"] - self.weights["ripple"]
 
     def _is_success(self) -> bool:
         return super()._is_success() and not self._tracking_violated
@@ -184,6 +224,6 @@ class PolishV0Env(WipeV1Env):
             "touched": self._touched,
             "tracking_error_max": self._tracking_error_max,
             "tracking_violated": self._tracking_violated,
-            "step_mean_force": self.arm.mean_contact_force,
-            "step_peak_force": self.arm.peak_contact_force,
+            "ripple_max": self.ripple_max,
+            "band_windows": self._windows,
         }

@@ -41,12 +41,15 @@ class PolishForceAware(ScriptedPolicy):
         polish_speed: largest lateral target move per step in contact, m.
         max_step_change: largest change per step of the target's move in free motion, m.
         turn_rate: largest turn of the target per step, rad.
+        height_step_change: in contact, the largest change per step of the target's height move, m: the
+            impedance pushes ``M* x*''`` on the part, so a jerky force loop shakes the force by M* times its
+            acceleration (with M* = 60 kg, 1 m/s² is 60 N).
     """
 
     SEARCH_SPACE: ClassVar[Mapping[str, tuple]] = {
         "transfer_speed": (0.002, 0.012),
         "approach_speed": (0.0005, 0.004),
-        "contact_force": (14.0, 25.0),
+        "contact_force": (12.0, 20.0),
         "force_ref": (7.0, 13.0),
         "admittance": (0.05, 0.6, "log"),
         "polish_speed": (0.002, 0.012),
@@ -56,21 +59,22 @@ class PolishForceAware(ScriptedPolicy):
         self,
         env: gym.Env,
         transfer_speed: float = 0.006,
-        hover_height: float = 0.03,
-        approach_speed: float = 0.001,
-        contact_force: float = 16.0,
+        hover_height: float = 0.012,
+        approach_speed: float = 0.0005,
+        contact_force: float = 12.5,
         force_ref: float = 10.0,
         admittance: float = 0.3,
         polish_speed: float = 0.006,
         max_step_change: float = 0.0005,
         turn_rate: float = 0.005,
+        height_step_change: float = 0.0002,
     ) -> None:
         super().__init__(env)
         self.transfer_speed, self.hover_height = float(transfer_speed), float(hover_height)
         self.approach_speed, self.contact_force = float(approach_speed), float(contact_force)
         self.force_ref, self.admittance = float(force_ref), float(admittance)
         self.polish_speed, self.max_step_change = float(polish_speed), float(max_step_change)
-        self.turn_rate = float(turn_rate)
+        self.turn_rate, self.height_step_change = float(turn_rate), float(height_step_change)
         layout = self.unwrapped.observation_layout
         self._normal_index = layout["wrench"].start + 2  # obs holds wrench / WRENCH_SCALE; F_n = -F_z
         task = self.unwrapped.task_observation_layout
@@ -80,7 +84,7 @@ class PolishForceAware(ScriptedPolicy):
         self.reset()
 
     def reset(self) -> None:
-        self._landed = False
+        self._landed = self._descending = False
         self._last_step = np.zeros(3)
 
     def action(self, obs: np.ndarray) -> np.ndarray:
@@ -101,16 +105,19 @@ class PolishForceAware(ScriptedPolicy):
         step[:2] = np.clip(marker[:2] + (env._ee_pose()[0][:2] - target.position[:2]), -speed, speed)
         if self._landed:
             stiffness = float(env.gains_in_force()["K"][2])
-            step[2] = np.clip(-self.admittance * (self.force_ref - normal) / stiffness, -0.002, 0.002)
+            step[2] = np.clip(-self.admittance * (self.force_ref - normal) / stiffness, -0.001, 0.001)
         else:
             level = -rotation[2, 2] > np.cos(np.radians(1.5))
             over = np.linalg.norm(marker[:2]) < 0.01
-            goal = self.hover_height - height
-            step[2] = np.clip(goal, -self.transfer_speed, self.transfer_speed)
-            if level and over:
+            self._descending = self._descending or (level and over and height < self.hover_height + 0.001)
+            if self._descending:  # the guarded approach: on down until the sensor reads the contact
                 step[2] = -self.approach_speed
+            else:
+                step[2] = np.clip(self.hover_height - height, -self.transfer_speed, self.transfer_speed)
         change = np.clip(step - self._last_step, -self.max_step_change, self.max_step_change)
-        if self._landed:  # the force loop's height moves are not rate limited
+        if self._landed:  # in contact M* (x* - x)'' pushes on the part: the height's speed changes slowly
+            change[2] = np.clip(step[2] - self._last_step[2], -self.height_step_change, self.height_step_change)
+        elif self._descending:  # the approach's constant speed
             change[2] = step[2] - self._last_step[2]
         step = self._last_step = self._last_step + change
         action[:3] = np.clip(step / scale_p, -1, 1)
@@ -119,10 +126,19 @@ class PolishForceAware(ScriptedPolicy):
 
 def polish_hand(env: gym.Env) -> ScheduleParams:
     """Polish-v0 (``gains="variable_full"``): heavy and damped on every translational axis until the observed
-    force first exceeds 16 N (M* 4 Lambda, zeta 2: the spindle's vibration stays within the tolerance), then
-    light along the normal (M* 0.75 Lambda, zeta 0.3: the workpiece's vibration passes with a small force
-    ripple) and still heavy in the tangent plane. M* values are ratios to the arm's inertia (the arm's
-    ``gain_bounds["M"]``). K* as the env's fixed gains; no force loop (the trajectory regulates the force)."""
-    heavy = PhaseGains(damping_ratio={"lateral": 2.0, "vertical": 2.0}, M={"lateral": 4.0, "vertical": 4.0})
-    light = PhaseGains(damping_ratio={"lateral": 2.0, "vertical": 0.3}, M={"lateral": 4.0, "vertical": 0.75})
-    return ScheduleParams(free=heavy, contact=light, contact_threshold=16.0)
+    force first exceeds 16 N (M* 4 Lambda, zeta 2: the spindle's vibration stays within the tolerance; K*z 2000 N/m
+    so that the guarded approach builds the force fast), then light along the normal (M* 0.75 Lambda, zeta 1,
+    K*z 500 N/m: the lightest M* the bounds allow, the workpiece's vibration passes with the smallest ripple and
+    the contact chatters least) and still heavy in the tangent plane. M* values are ratios to the arm's inertia
+    (the arm's ``gain_bounds["M"]``); no force loop (the trajectory regulates the force)."""
+    heavy = PhaseGains(
+        K={"lateral": 1500.0, "vertical": 2000.0},
+        damping_ratio={"lateral": 2.0, "vertical": 2.0},
+        M={"lateral": 4.0, "vertical": 4.0},
+    )
+    light = PhaseGains(
+        K={"lateral": 1500.0, "vertical": 2000.0},
+        damping_ratio={"lateral": 2.0, "vertical": 1.0},
+        M={"lateral": 4.0, "vertical": 0.75},
+    )
+    return ScheduleParams(free=heavy, contact=light, contact_threshold=12.5)
