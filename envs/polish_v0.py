@@ -46,8 +46,17 @@ def vibration_amplitude(samples: np.ndarray, freq: float) -> float:
     return float(np.linalg.svd(quadrature.T, compute_uv=False)[0])
 
 
+M_RATIO_BOUNDS = (0.5, 4.0)
+"""Polish-v0's default ``gain_bounds["M"]`` (ratios to diag Lambda): the arm default's 4 at the top, and 0.5 at
+the bottom, below the suite's 0.75, so that the lightest action reaches the inertia floor (0.6 Lambda, raised
+where Lambda is coupled): in contact the lightest M* is what the ripple asks for."""
+
+
 class PolishV0Env(WipeV1Env):
     """Polish along a trail on a vibrating workpiece after a transfer with a vibrating spindle (module docstring)."""
+
+    def __init__(self, *args: Any, gain_bounds: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, gain_bounds={"M": M_RATIO_BOUNDS, **dict(gain_bounds or {})}, **kwargs)
 
     robosuite_task = ImpedancePolishScene.__name__
     default_armature_scale: ClassVar[float] = 0.0

@@ -127,8 +127,8 @@ class PolishForceAware(ScriptedPolicy):
 def polish_hand(env: gym.Env) -> ScheduleParams:
     """Polish-v0 (``gains="variable_full"``): heavy and damped on every translational axis until the observed
     force first exceeds 16 N (M* 4 Lambda, zeta 2: the spindle's vibration stays within the tolerance; K*z 2000 N/m
-    so that the guarded approach builds the force fast), then light along the normal (M* 0.75 Lambda, zeta 1,
-    K*z 500 N/m: the lightest M* the bounds allow, the workpiece's vibration passes with the smallest ripple and
+    so that the guarded approach builds the force fast), then light along the normal (M* ratio 0.5, i.e. the inertia floor, zeta 1,
+    K*z 2000 N/m: the lightest M* the bounds allow, the workpiece's vibration passes with the smallest ripple and
     the contact chatters least) and still heavy in the tangent plane. M* values are ratios to the arm's inertia
     (the arm's ``gain_bounds["M"]``); no force loop (the trajectory regulates the force)."""
     heavy = PhaseGains(
@@ -139,6 +139,6 @@ def polish_hand(env: gym.Env) -> ScheduleParams:
     light = PhaseGains(
         K={"lateral": 1500.0, "vertical": 2000.0},
         damping_ratio={"lateral": 2.0, "vertical": 1.0},
-        M={"lateral": 4.0, "vertical": 0.75},
+        M={"lateral": 4.0, "vertical": 0.5},
     )
     return ScheduleParams(free=heavy, contact=light, contact_threshold=12.5)

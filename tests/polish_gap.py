@@ -30,7 +30,7 @@ from impedance_gym.policies.schedules import PhaseGains, PhaseSchedule, Schedule
 
 SELECT_SEED = 50_000
 EVAL_SEED = 60_000
-GRID_M = (0.75, 1.0, 1.25, 1.5, 2.5)
+GRID_M = (0.5, 0.75, 1.0, 1.25, 1.5, 2.5)
 GRID_ZETA = (1.0, 2.0)
 TRAJECTORIES = ({"force_ref": 10.0, "admittance": 0.3}, {"force_ref": 9.0, "admittance": 0.15})
 
