@@ -1,4 +1,130 @@
-"""SPEC_PLACEHOLDER"""
+"""Polish-v0: polish a trail on a vibrating workpiece after a transfer with a vibrating spindle (issue 27).
+
+## Description
+Wipe-v1's scene, tool, trail, unobserved table height (here ±5 mm) and reward terms
+(:mod:`impedance_gym.envs.wipe_v1`), with two vibrations at 25 Hz, above the 10 Hz Nyquist rate of the 20 Hz
+policy, acting in the physics at every physics step, so that only the impedance (the law, at 500 Hz) can answer
+them and no trajectory can (issue 27's design principle, carried over from UnitMass-v1):
+
+* **In free motion, the spindle shakes the tool.** A force ``A sin(2 pi f_s t + phi_s)`` along the tool's normal
+  (world z; A ~ U(``spindle_amplitude``) = 10-11 N, f_s 25 Hz, faded in over 0.3 s) is applied to the tool body
+  at every physics step until the tool first touches the part (true contact force > 0.5 N), which stops it. It
+  acts beyond the wrist, so **the wrist F/T sensor measures it** (in the observation it aliases to 5 Hz; the law
+  feeds it back like any contact force). Until the touch, the tool's vibration must stay within
+  ``tracking_tolerance`` (30 µm): every 4 policy steps (200 ms: 5 periods of 25 Hz and 4 of the policy rate), the
+  tracking error ``x* - x`` sampled at every physics step is fitted with an offset, a trend and a 25 Hz sinusoid
+  (:func:`lock_in`); the sinusoid's largest excursion (:func:`vibration_amplitude`) is the window's vibration.
+  The offset and trend take the virtual trajectory's lag, and the policy rate's harmonics (its per-step pattern)
+  drop out, so this measures the spindle's vibration, ``A / |Z(w)|`` with ``Z(w) = K* - M* w^2 + i B* w``,
+  whatever the trajectory. A window above the tolerance costs ``tracking_penalty`` and forbids success.
+* **In contact, the workpiece vibrates.** The table is a 1e6 kg body on an undamped vertical spring tuned to
+  25 Hz (:mod:`impedance_gym.envs.scenes.polish`): it moves ``a sin(2 pi f_w t + phi_w)``, a ~ U(20, 21) µm,
+  within 1 % (tested). **It is felt only through the contact force** (the F/T sensor; nothing observes the table).
+  From ``band_grace`` (20) steps after the first touch, each 4-step window is judged on the true normal force
+  sampled at every physics step: in band if its mean lies in ``force_band`` (5-15 N) and its 25 Hz ripple
+  (the lock-in amplitude) is at most ``ripple_tolerance`` (6.6 N). The ripple is ``a |Z| |Z_w| / |Z + Z_w|``
+  (``Z_w`` the contact's impedance): light normal impedance, small ripple. A window with a larger ripple costs
+  ``ripple_penalty``.
+
+**The lever is M*, not K* or zeta (read this before choosing a gains mode).** At 25 Hz the arm's impedance is its
+inertia: with the inertia floor, M* >= 0.6 Lambda, about 6.5 kg or more along z at the table (``armature_scale``
+0, below), so ``M* w^2 >= 160 kN/m``, against K* <= 2 kN/m and ``B* w = 2 zeta sqrt(K* M*) w`` <= 0.1 M* w^2
+over the bounds. No (K*, zeta) moves ``|Z(25 Hz)|`` by more than 10 %: measured, zeta 1 against 2 changes the
+free-motion vibration by under 1 µm, and K* does not enter. So the task is played in ``gains="variable_full"``,
+and "no fixed gains meet both" means no fixed M* (with any K*, zeta). This is the physics: at contact-event
+frequencies a real arm's impedance is its apparent inertia, and what impedance control can shape there is M*.
+
+Why no fixed M* meets both (measured with the force-aware trajectory, :class:`~impedance_gym.policies.polish.
+PolishForceAware`, seeds 300-303, vertical M* as a ratio r of diag Lambda, lateral r = 4, K* 1500/1500/2000):
+
+=========  ===============================  ========================================
+ r (z)      free-motion vibration (µm)       contact ripple, median window (N)
+=========  ===============================  ========================================
+ 0.5        49-57                            4.3-5.8
+ 0.75       43-51                            4.8-6.0
+ 1.0        34-42                            6.2-7.0
+ 1.5        26-33                            7.6-8.8
+ 2.5        22-26                            8.8-9.9
+ 4          20-24                            (chatters in contact)
+=========  ===============================  ========================================
+
+Free motion needs r >= 1.5-2.5 (30 µm at A = 10-11 N), contact r <= 0.75 (6.6 N at a = 20-21 µm): every fixed
+r fails one. The two-phase schedule (:func:`~impedance_gym.policies.polish.polish_hand`): r = 4 and zeta 2 until
+the observed force first exceeds 12.5 N (above the spindle's reading), then r = 0.5 (the floor) along the normal,
+r = 4 in the tangent plane (the trail is followed laterally, heavy). It gave 20-24 µm and 4.1-5.5 N.
+The margins are modest (10-30 %), since the M* the arm can render spans only about 6.5 to 45 kg effective
+along z at 25 Hz: a heavy M* renders lighter than designed, see below.
+
+**Measured caveats.** (1) With M* far above Lambda, the law feeds the F/T reading (one physics step old) back with
+a gain ``1 - Lambda / M*`` near 1: at M* = 70 kg the vibration is 2.0-2.3 times ``A / |Z|``: the arm renders
+about 40 kg (tested as a known limit). (2) In contact the spring ``M* (x* - x)''`` pushes on the part: a virtual
+trajectory whose speed jumps by 1 mm per step is 60 N at M* = 60 kg. The force-aware trajectory therefore changes
+its height speed by at most 0.2 mm per step per step in contact; with a jerky trajectory every M* chatters.
+(3) robosuite's armature makes diag Lambda 30.5 / 32.9 / 47.6 kg at the start pose; ``armature_scale`` 0 (this
+task's default) gives 7.6 / 9.9 / 16.2 kg, nearer the real Panda's few kg: with the armature, M* at the floor
+would be about 30 kg and every |Z| four times larger, so the tolerances would be a few µm.
+
+## Action space
+Wipe-v0's. ``gain_bounds["M"]`` default (0.5, 4) (ratios, :data:`M_RATIO_BOUNDS`): the lowest action reaches the
+inertia floor (the suite's 0.75 stops above it); the schedule's ``PhaseGains.M`` are these ratios.
+
+## Observation space
+Wipe-v1's (the nominal table top; nothing of either vibration but the F/T reading).
+
+## Rewards
+Wipe-v0's terms and weights, plus ``tracking`` (``-tracking_penalty`` on a step closing a window above the
+tolerance before the touch) and ``ripple`` (``-ripple_penalty`` on a step closing a contact window whose ripple
+is above ``ripple_tolerance``); ``worst_step_reward()`` is Wipe's minus both. Breaking (``force_limit``, 200 N
+here: the landing of a heavy M* is not what this task tests) and divergence are paid as Wipe-v1's.
+
+## Episode end
+Truncated after 200 steps; terminated as Wipe-v1 (broken or diverged). Success (``info["is_success"]`` at the
+last step): no tracking violation, at least ``success_fraction`` (0.5) of the trail wiped, at least
+``in_band_fraction`` (0.8) of the judged contact windows in band, not broken.
+
+## Info
+Wipe-v1's, plus ``spindle_amplitude`` (N), ``vibration_amplitude`` (m), ``touched``, ``tracking_error_max``
+(m, the largest window vibration before the touch), ``tracking_violated``, ``ripple_max`` (N) and
+``band_windows`` (windows judged); ``in_band_fraction`` is over the judged windows.
+
+## Arguments
+Wipe-v1's (defaults changed: ``table_height_range`` (-0.005, 0.005) m, ``force_limit`` 200 N,
+``success_fraction`` 0.5, ``in_band_fraction`` 0.8, ``armature_scale`` 0, ``gain_bounds["M"]`` (0.5, 4)), plus:
+
+======================  =================  ================================================================
+argument                default            meaning
+======================  =================  ================================================================
+spindle_amplitude       (10, 11)           range of A, N (uniform per episode)
+spindle_freq            25                 Hz; with 4-step windows at 20 Hz, a multiple of 5 Hz (whole periods)
+spindle_ramp            0.3                fade-in (raised cosine), s
+vibration_amplitude     (2.0e-5, 2.1e-5)   range of a, m
+vibration_freq          25                 Hz (the shaker's spring is tuned to it), a multiple of 5 Hz
+tracking_tolerance      3.0e-5             largest window vibration before the touch, m
+tracking_window         4                  policy steps per judged window (free motion and contact)
+ripple_tolerance        6.6                largest 25 Hz ripple of an in-band window, N
+band_grace              20                 steps after the first touch before windows are judged
+tracking_penalty        1.0                weight of ``tracking``
+ripple_penalty          1.0                weight of ``ripple``
+======================  =================  ================================================================
+
+``reset(options=...)`` accepts ``spindle_amplitude`` and ``vibration_amplitude`` (pins for one reset). A seed
+gives Wipe-v1's table and trail draws, then A, phi_s, a, phi_w.
+
+## Formula checks (``tests/test_polish_v0.py``, through ``gym.make``)
+* The table's motion: within 1 % of ``a sin(w t + phi)``.
+* Free motion, held still, A = 10 N, M* at the floor: the window vibration is ``A / |Z(w)|`` within 10 % at 15 and
+  25 Hz (measured ratios 1.008 at the start pose, 0.93 near the table). At M* = 70 kg it is over 1.5 times
+  ``A / |Z|`` (the limit above).
+* Contact, held at about 10 N: ``a |Z| |Z_w| / |Z + Z_w|`` with ``Z`` the designed impedance and ``Z_w`` fitted on
+  two M* (6.5 and 42.5 kg: ``Z_w`` = 2.1e5 + 5.2e5 i N/m, MuJoCo's soft contact, damping-dominated at 25 Hz)
+  predicts the ripple at 20 kg within 10 % (measured 6 %) and at 74 kg within 8 % (not tested).
+
+## Gap (issue 27): measured before the oracle's force-aware line
+GAP_PLACEHOLDER
+
+## Version history
+* v0: new (issue 27).
+"""
 
 from __future__ import annotations
 
@@ -96,7 +222,8 @@ class PolishV0Env(WipeV1Env):
         self.vibration_range = interval("vibration_amplitude", vibration_amplitude, within=(0.0, 0.002))
         self.vibration_freq = in_range("vibration_freq", vibration_freq, 1.0, 100.0)
         self.tracking_tolerance = positive("tracking_tolerance", tracking_tolerance)
-        if isinstance(tracking_window, bool) or not isinstance(tracking_window, (int, np.integer)) or tracking_window < 1:
+        window = tracking_window
+        if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
             raise InvalidTaskArgumentError(f"tracking_window must be a positive integer, got {tracking_window!r}")
         self.tracking_window = int(tracking_window)
         if isinstance(band_grace, bool) or not isinstance(band_grace, (int, np.integer)) or band_grace < 0:
@@ -121,7 +248,9 @@ class PolishV0Env(WipeV1Env):
         options = dict(options or {})
         unknown = set(options) - self.reset_options
         if unknown:
-            raise InvalidTaskArgumentError(f"unknown reset options {sorted(unknown)}; accepted: {sorted(self.reset_options)}")
+            raise InvalidTaskArgumentError(
+                f"unknown reset options {sorted(unknown)}; accepted: {sorted(self.reset_options)}"
+            )
         self._pins = options
         return super().reset(seed=seed, options=None)
 

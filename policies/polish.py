@@ -126,11 +126,12 @@ class PolishForceAware(ScriptedPolicy):
 
 def polish_hand(env: gym.Env) -> ScheduleParams:
     """Polish-v0 (``gains="variable_full"``): heavy and damped on every translational axis until the observed
-    force first exceeds 16 N (M* 4 Lambda, zeta 2: the spindle's vibration stays within the tolerance; K*z 2000 N/m
-    so that the guarded approach builds the force fast), then light along the normal (M* ratio 0.5, i.e. the inertia floor, zeta 1,
-    K*z 2000 N/m: the lightest M* the bounds allow, the workpiece's vibration passes with the smallest ripple and
-    the contact chatters least) and still heavy in the tangent plane. M* values are ratios to the arm's inertia
-    (the arm's ``gain_bounds["M"]``); no force loop (the trajectory regulates the force)."""
+    force first exceeds 12.5 N (above the spindle's 10-11 N, which the sensor reads in free motion): M* ratio 4,
+    zeta 2, so the spindle's vibration stays within the tolerance. Then light along the normal: M* ratio 0.5 (the
+    inertia floor), zeta 1, so the workpiece's vibration passes with the smallest ripple; still heavy in the
+    tangent plane. K* 1500 / 1500 / 2000 N/m throughout (at 25 Hz K* does not matter; 2000 N/m along z makes the
+    guarded approach build its force fast). M* values are ratios to diag Lambda (the env's ``gain_bounds["M"]``);
+    no force loop (the trajectory regulates the force)."""
     heavy = PhaseGains(
         K={"lateral": 1500.0, "vertical": 2000.0},
         damping_ratio={"lateral": 2.0, "vertical": 2.0},

@@ -100,7 +100,7 @@ def test_a_heavy_M_star_renders_lighter_than_designed_at_25_hz():
     measured, info, _ = _free_vibration(70.0, 2.0, 25.0)
     w, M, K, B = 2 * np.pi * 25.0, info["M"][2], info["K"][2], info["B"][2]
     designed = 10.0 / abs(K - M * w**2 + 1j * B * w)
-    light, light_info, _ = _free_vibration(2.0, 1.0, 25.0)
+    light, _, _ = _free_vibration(2.0, 1.0, 25.0)
     assert 1.5 * designed < measured < 0.5 * light  # lighter than designed, still much heavier than the floor
 
 
