@@ -167,8 +167,9 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
         max_episode_steps=200,
         backend="robosuite",
         scripted_policy="impedance_gym.policies.polish:PolishForceAware",
+        force_aware_trajectory="impedance_gym.policies.polish:PolishForceAware",
         hand_schedule="impedance_gym.policies.polish:polish_hand",
-        oracle=OracleCard("success", ("success", "force_rmse", "peak_force"), (5.0, 15.0), 15.0),
+        oracle=OracleCard("success", ("success", "force_rmse", "peak_force"), (5.0, 15.0), 12.5),
     ),
 )
 """Every task impedance_gym ships, in registration order."""

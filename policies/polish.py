@@ -53,6 +53,7 @@ class PolishForceAware(ScriptedPolicy):
         "force_ref": (7.0, 13.0),
         "admittance": (0.05, 0.6, "log"),
         "polish_speed": (0.002, 0.012),
+        "height_step_change": (0.00005, 0.001, "log"),
     }
 
     def __init__(
