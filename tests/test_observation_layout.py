@@ -25,6 +25,7 @@ TASK_ENTRIES = {
     "impedance_gym/Wipe-v1": WIPE_ENTRIES,  # relative to the nominal table top
     "impedance_gym/PegInHole-v0": PEG_ENTRIES,
     "impedance_gym/PegInHole-v1": PEG_ENTRIES,  # depth measured from the nominal top
+    "impedance_gym/Polish-v0": WIPE_ENTRIES,  # Wipe-v1's
 }
 """The task entries each spec's observation table lists, with their sizes."""
 CASES = [
