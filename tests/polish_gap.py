@@ -89,6 +89,9 @@ def main() -> None:
     parser.add_argument("--select", type=int, default=6, help="selection episodes per candidate")
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per side")
     parser.add_argument("--out", default=None)
+    parser.add_argument("--also-fixed", default="", help="'M,zeta;M,zeta': further fixed points run on the "
+                        "evaluation seeds too (each with its best trajectory on the selection): a conservative check "
+                        "that the selection did not miss a better fixed point")  # fmt: skip
     args = parser.parse_args()
     start = time.time()
     env = gym.make("impedance_gym/Polish-v0", gains="variable_full")
@@ -124,6 +127,19 @@ def main() -> None:
         "episodes": {"best_fixed": best, "hand_schedule": scheduled},
         "wall_clock_s": time.time() - start,
     }  # fmt: skip
+    also = {}
+    for item in filter(None, args.also_fixed.split(";")):
+        point = tuple(float(v) for v in item.split(","))
+        (_, _, trajectory), _ = max((c for c in fixed if c[0][:2] == point), key=lambda c: c[1])
+        records = run(env, fixed_params(env, *point), trajectory, evaluation)
+        x = np.array([r["success"] for r in records], dtype=float)
+        d = (b[idx] - x[idx]).mean(axis=1)
+        minus = [float((b - x).mean()), float(np.percentile(d, 2.5)), float(np.percentile(d, 97.5))]
+        interval = wilson(int(x.sum()), len(x))
+        also[item] = {"trajectory": trajectory, "success": x.mean(), "wilson": interval, "hand_minus": minus,
+                      "episodes": records}  # fmt: skip
+        print(f"fixed {item}: success {x.mean():.2f} {interval}; hand - it {minus}")
+    result["also_fixed"] = also
     for side in ("best_fixed", "hand_schedule"):
         r = result[side]
         print(f"{side}: success {r['success']:.2f} [{r['wilson'][0]:.2f}, {r['wilson'][1]:.2f}]")
