@@ -120,7 +120,30 @@ gives Wipe-v1's table and trail draws, then A, phi_s, a, phi_w.
   predicts the ripple at 20 kg within 10 % (measured 6 %) and at 74 kg within 8 % (not tested).
 
 ## Gap (issue 27): measured before the oracle's force-aware line
-GAP_PLACEHOLDER
+Measured by (2 cores shared with other jobs; 1254 s)::
+
+    PYTHONPATH=<parent of the package> python tests/polish_gap.py --select 3 --episodes 50
+
+Both sides in ``gains="variable_full"``, each with the force-aware trajectory (:class:`~impedance_gym.policies.
+polish.PolishForceAware`) at two settings (force_ref 10 N, admittance 0.3; 9 N, 0.15), the same for both. Fixed
+side: 12 points, vertical M* ratio {0.5, 0.75, 1, 1.25, 1.5, 2.5} x zeta {1, 2}, lateral ratio 4 and zeta 2,
+K* 1500 / 1500 / 2000 N/m (24 candidates); schedule side: the hand schedule (2 candidates). Each candidate on 3
+selection seeds (50000-50002; key: success, then the in-band fraction); the chosen ones on 50 evaluation seeds
+(60000-60049, seen by no choice). Success with 95 % Wilson intervals; the paired difference with a 95 %
+percentile bootstrap (10 000 resamples):
+
+=================================================  ===================  ===========================================
+configuration                                      success (n = 50)     why it fails
+=================================================  ===================  ===========================================
+best fixed (M* ratio z 0.5, zeta 1; 10 N, 0.3)     0.00 [0.00, 0.07]    free-motion vibration 36-69 µm > 30 µm (all)
+hand schedule (9 N, 0.15)                          1.00 [0.93, 1.00]    (vibration 16-27 µm; every band >= 0.8)
+hand - best fixed (paired)                         +1.00 [1.00, 1.00]
+=================================================  ===================  ===========================================
+
+On the selection seeds no fixed point succeeded (the best in-band fractions: 0.95 at ratio 0.5, which fails the
+free motion; 0.21 at 1.5 and 0.09 at 2.5, whose vibration passes more often); ALSO_PLACEHOLDER
+The official ``impedance-gym oracle`` (its force-aware line, branch ``oracle_traj``, merged here) is still to be
+run on this id, with ``--gains variable_full`` and an M* grid.
 
 ## Version history
 * v0: new (issue 27).

@@ -74,6 +74,7 @@ def run(env: gym.Env, params: ScheduleParams, trajectory: dict, seeds: range) ->
                 "in_band_fraction": float(info["in_band_fraction"]),
                 "wiped_fraction": float(info["wiped_fraction"]),
                 "broken": bool(info["broken"]),
+                "ripple_median": float(np.median(env.unwrapped.ripples)) if env.unwrapped.ripples else float("nan"),
             }
         )
     return out
@@ -92,9 +93,20 @@ def main() -> None:
     parser.add_argument("--also-fixed", default="", help="'M,zeta;M,zeta': further fixed points run on the "
                         "evaluation seeds too (each with its best trajectory on the selection): a conservative check "
                         "that the selection did not miss a better fixed point")  # fmt: skip
+    parser.add_argument("--table", action="store_true", help="only the spec's trade-off table: per vertical M* ratio "
+                        "(zeta 1, the first trajectory setting), the free-motion vibration and the median contact "
+                        "ripple on seeds 300-303, then the hand schedule's")  # fmt: skip
     args = parser.parse_args()
     start = time.time()
     env = gym.make("impedance_gym/Polish-v0", gains="variable_full")
+    if args.table:
+        rows = [(f"fixed {m}", fixed_params(env, m, 1.0)) for m in GRID_M] + [("hand", polish_hand(env))]
+        for name, params in rows:
+            records = run(env, params, TRAJECTORIES[0], range(300, 304))
+            vibration = [round(r["tracking_error_max"] * 1e6, 1) for r in records]
+            ripple = [round(r["ripple_median"], 2) for r in records]
+            print(f"{name}: vibration (um) {vibration}, median ripple (N) {ripple}", flush=True)
+        return
     select = range(SELECT_SEED, SELECT_SEED + args.select)
     fixed = []
     for m, zeta, trajectory in itertools.product(GRID_M, GRID_ZETA, TRAJECTORIES):
