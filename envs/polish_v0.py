@@ -34,24 +34,26 @@ free-motion vibration by under 1 µm, and K* does not enter. So the task is play
 and "no fixed gains meet both" means no fixed M* (with any K*, zeta). This is the physics: at contact-event
 frequencies a real arm's impedance is its apparent inertia, and what impedance control can shape there is M*.
 
-Why no fixed M* meets both (measured with the force-aware trajectory, :class:`~impedance_gym.policies.polish.
-PolishForceAware`, seeds 300-303, vertical M* as a ratio r of diag Lambda, lateral r = 4, K* 1500/1500/2000):
+Why no fixed M* meets both (measured by ``python tests/polish_gap.py --table``: the force-aware trajectory,
+:class:`~impedance_gym.policies.polish.PolishForceAware`, on seeds 300-303; vertical M* as a ratio r of diag
+Lambda, zeta 1; laterally r = 4, zeta 2; K* 1500 / 1500 / 2000 N/m; A 10-11 N, a 20-21 µm):
 
-=========  ===============================  ========================================
- r (z)      free-motion vibration (µm)       contact ripple, median window (N)
-=========  ===============================  ========================================
- 0.5        49-57                            4.3-5.8
- 0.75       43-51                            4.8-6.0
- 1.0        34-42                            6.2-7.0
- 1.5        26-33                            7.6-8.8
- 2.5        22-26                            8.8-9.9
- 4          20-24                            (chatters in contact)
-=========  ===============================  ========================================
+===============  ===============================  ==================================
+ r (z)            free-motion vibration (µm)       contact ripple, median window (N)
+===============  ===============================  ==================================
+ 0.5              50-57                            4.2-5.8
+ 0.75             44-50                            4.9-6.0
+ 1.0              35-40                            6.3-8.0
+ 1.25             30-34                            6.8-7.6
+ 1.5              28-31                            8.0-8.6
+ 2.5              22-27                            8.3-11.2
+ hand: 4 -> 0.5   20-24                            4.1-5.5
+===============  ===============================  ==================================
 
-Free motion needs r >= 1.5-2.5 (30 µm at A = 10-11 N), contact r <= 0.75 (6.6 N at a = 20-21 µm): every fixed
+Free motion needs r >= 1.5-2.5 (30 µm at A = 10-11 N), contact r <= 0.75-1 (6.6 N at a = 20-21 µm): every fixed
 r fails one. The two-phase schedule (:func:`~impedance_gym.policies.polish.polish_hand`): r = 4 and zeta 2 until
 the observed force first exceeds 12.5 N (above the spindle's reading), then r = 0.5 (the floor) along the normal,
-r = 4 in the tangent plane (the trail is followed laterally, heavy). It gave 20-24 µm and 4.1-5.5 N.
+r = 4 in the tangent plane (the trail is followed laterally, heavy).
 The margins are modest (10-30 %), since the M* the arm can render spans only about 6.5 to 45 kg effective
 along z at 25 Hz: a heavy M* renders lighter than designed, see below.
 
@@ -141,7 +143,13 @@ hand - best fixed (paired)                         +1.00 [1.00, 1.00]
 =================================================  ===================  ===========================================
 
 On the selection seeds no fixed point succeeded (the best in-band fractions: 0.95 at ratio 0.5, which fails the
-free motion; 0.21 at 1.5 and 0.09 at 2.5, whose vibration passes more often); ALSO_PLACEHOLDER
+free motion; 0.21 at 1.5 and 0.09 at 2.5, whose vibration passes more often). As a conservative check, three
+more fixed points were run on the same 50 evaluation seeds, each with its better trajectory on the selection
+(``--also-fixed "1.0,1.0;1.5,2.0;2.5,2.0"``; run as an equivalent script reusing the selection above): ratio 1,
+zeta 1: 0.02 [0.00, 0.10] (vibration over 30 µm in 84 % of the episodes, band met in 44 %); 1.5, zeta 2: 0.00
+[0.00, 0.07] (20 %, 0 %); 2.5, zeta 2: 0.00 [0.00, 0.07] (0 %, 0 %). The hand schedule minus each: +0.98
+[0.94, 1.00], +1.00, +1.00. The margins are the table's: the schedule's vibration (16-27 µm over the 50
+evaluation episodes) and ripple sit 10-40 % inside the tolerances.
 The official ``impedance-gym oracle`` (its force-aware line, branch ``oracle_traj``, merged here) is still to be
 run on this id, with ``--gains variable_full`` and an M* grid.
 
