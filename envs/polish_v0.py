@@ -151,7 +151,10 @@ zeta 1: 0.02 [0.00, 0.10] (vibration over 30 µm in 84 % of the episodes, band m
 [0.94, 1.00], +1.00, +1.00. The margins are the table's: the schedule's vibration (16-27 µm over the 50
 evaluation episodes) and ripple sit 10-40 % inside the tolerances.
 The official ``impedance-gym oracle`` (its force-aware line, branch ``oracle_traj``, merged here) is still to be
-run on this id, with ``--gains variable_full`` and an M* grid.
+run on this id at full size, with ``--gains variable_full`` and an M* grid (on the arm the grid's and the
+schedules' M* are ratios to diag Lambda, clipped to ``gain_bounds["M"]``). Its ``--smoke`` run (n = 5, grid
+vertical M* 0.5 and 4) ran end to end: hand schedule 0.8 against 0 for both fixed lines, "trajectory-proof gap" on
+success; on peak force the schedule was worse (69 against 34 N: it lands heavy), on force RMSE no gap.
 
 ## Version history
 * v0: new (issue 27).
