@@ -171,5 +171,15 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
         oracle=OracleCard("success", ("success", "peak_force", "time_to_success"), (5.0, 50.0), 14.0),
         force_aware_trajectory=f"{_SCRIPTED}:FeederGuardedInsert",
     ),
+    TaskCard(
+        id="impedance_gym/Polish-v0",
+        entry_point="impedance_gym.envs.polish_v0:PolishV0Env",
+        max_episode_steps=200,
+        backend="robosuite",
+        scripted_policy="impedance_gym.policies.polish:PolishForceAware",
+        force_aware_trajectory="impedance_gym.policies.polish:PolishForceAware",
+        hand_schedule="impedance_gym.policies.polish:polish_hand",
+        oracle=OracleCard("success", ("success", "force_rmse", "peak_force"), (5.0, 15.0), 12.5),
+    ),
 )
 """Every task impedance_gym ships, in registration order."""

@@ -26,6 +26,7 @@ TASK_ENTRIES = {
     "impedance_gym/PegInHole-v0": PEG_ENTRIES,
     "impedance_gym/PegInHole-v1": PEG_ENTRIES,  # depth measured from the nominal top
     "impedance_gym/FeederInsert-v0": PEG_ENTRIES,  # the hole at its rest position (the feeder's motion is not observed)
+    "impedance_gym/Polish-v0": WIPE_ENTRIES,  # Wipe-v1's
 }
 """The task entries each spec's observation table lists, with their sizes."""
 CASES = [
