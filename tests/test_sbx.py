@@ -34,6 +34,18 @@ def test_the_sbx_algorithms_are_sbx_classes_with_sb3s_api() -> None:
     assert all(issubclass(algo_class(algo), OffPolicyAlgorithm) for algo in SBX_ALGOS)  # checkpoints carry buffers
 
 
+def test_without_sbx_an_sbx_algo_is_a_typed_error(monkeypatch) -> None:
+    import sys
+
+    from impedance_gym.control.exceptions import ImpedanceGymError
+    from impedance_gym.policies.artifacts import MissingLearnerError
+
+    monkeypatch.setitem(sys.modules, "sbx", None)  # import sbx raises ImportError
+    with pytest.raises(MissingLearnerError, match=r"^sbx_sac needs sbx .*pip install sbx-rl") as error:
+        algo_class("sbx_sac")
+    assert isinstance(error.value, ImportError) and isinstance(error.value, ImpedanceGymError)
+
+
 @pytest.mark.parametrize("env_id", DEFAULT_TASKS)
 def test_the_default_off_policy_yaml_is_64x64_with_32_fused_updates_at_utd_1_and_rlpd_demonstrations(env_id) -> None:
     hyperparams, _, _ = read_hyperparams_file(env_id, "sbx_sac")
