@@ -222,14 +222,17 @@ def test_the_inertia_action_moves_the_contact_inertia_by_at_least_two(env_id):
 FORCE_LIMITS = {UNIT_MASS: 25.0, "impedance_gym/UnitMass-v1": 25.0, REACH: None, "impedance_gym/Door-v0": 50.0,
                 "impedance_gym/Wipe-v0": 40.0,
                 "impedance_gym/Wipe-v1": 70.0, "impedance_gym/PegInHole-v0": 40.0,
-                "impedance_gym/PegInHole-v1": 60.0}  # fmt: skip
+                "impedance_gym/PegInHole-v1": 60.0, "impedance_gym/FeederInsert-v0": 40.0,
+                "impedance_gym/Polish-v0": 200.0}  # fmt: skip
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
 def test_every_task_reports_its_force_limit_and_the_per_physics_step_peak_force(env_id, default_env):
     env = default_env(env_id)
     assert env.unwrapped.force_limit == FORCE_LIMITS[env_id]
-    _, info = env.reset(seed=0)
+    # FeederInsert's tool vibration is a true external force on the tool too: pinned off, the push is the only one
+    options = {"disturbance_amplitude": 0.0} if env_id == "impedance_gym/FeederInsert-v0" else None
+    _, info = env.reset(seed=0, options=options)
     assert info["peak_contact_force"] == 0.0
     push = 15.0
     env.unwrapped.set_external_wrench(np.array([push, 0.0, 0.0, 0.0, 0.0, 0.0]))
