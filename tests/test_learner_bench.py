@@ -58,7 +58,8 @@ def test_one_bench_row_per_task_and_candidate() -> None:
     assert len(rows) == 1 and rows[0].env_steps_per_second > 0.0 and rows[0].keeps_up_at_utd > 0.0
     assert env_rate("impedance_gym/UnitMass-v1", steps=20) > 0.0
     assert set(arm_tasks()) == {"impedance_gym/Door-v0", "impedance_gym/Wipe-v0", "impedance_gym/Wipe-v1",
-                                "impedance_gym/PegInHole-v0", "impedance_gym/PegInHole-v1"}  # fmt: skip
+                                "impedance_gym/PegInHole-v0", "impedance_gym/PegInHole-v1",
+                                "impedance_gym/FeederInsert-v0", "impedance_gym/Polish-v0"}  # fmt: skip
 
 
 @pytest.mark.parametrize(("ids", "candidates", "message"), [([], [TINY], "at least one env id"),

@@ -346,8 +346,9 @@ def test_diverging_never_pays_better_than_going_on(env_id):
     bound (on main a diverged step paid 0, better than any Reach step)."""
     steps, prefix = 20, 3
     extra = {"episode_steps": steps} if env_id in UNIT_MASS_IDS else {}
-    if env_id in ("impedance_gym/Wipe-v1", "impedance_gym/PegInHole-v1"):  # a fragile part ends the episode on
-        extra = {"force_limit": 1000.0}  # the push's first step, or breaks in the random stable continuation
+    # A fragile part ends the episode on the push's first step, or breaks in the random stable continuation
+    if env_id in ("impedance_gym/Wipe-v1", "impedance_gym/PegInHole-v1", "impedance_gym/Polish-v0"):
+        extra = {"force_limit": 1000.0}
     env = gym.make(env_id, max_episode_steps=steps, **extra)
     base = env.unwrapped
     worst = base.worst_step_reward()
