@@ -18,8 +18,9 @@ them and no trajectory can (issue 27's design principle, carried over from UnitM
   drop out, so this measures the spindle's vibration, ``A / |Z(w)|`` with ``Z(w) = K* - M* w^2 + i B* w``,
   whatever the trajectory. A window above the tolerance costs ``tracking_penalty`` and forbids success.
 * **In contact, the workpiece vibrates.** The table is a 1e6 kg body on an undamped vertical spring tuned to
-  25 Hz (:mod:`impedance_gym.envs.scenes.polish`): it moves ``a sin(2 pi f_w t + phi_w)``, a ~ U(20, 21) µm,
-  within 1 % (tested). **It is felt only through the contact force** (the F/T sensor; nothing observes the table).
+  25 Hz (:mod:`impedance_gym.envs.scenes.polish`, driven by :class:`~impedance_gym.envs.scenes.vibration.Shaker`):
+  it moves ``a sin(2 pi f_w t + phi_w)``, a ~ U(20, 21) µm, within 1 % (tested). **It is felt only through the
+  contact force** (the F/T sensor; nothing observes the table).
   From ``band_grace`` (20) steps after the first touch, each 4-step window is judged on the true normal force
   sampled at every physics step: in band if its mean lies in ``force_band`` (5-15 N) and its 25 Hz ripple
   (the lock-in amplitude) is at most ``ripple_tolerance`` (6.6 N). The ripple is ``a |Z| |Z_w| / |Z + Z_w|``
@@ -166,11 +167,11 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-import mujoco
 import numpy as np
 
 from ..control.exceptions import InvalidTaskArgumentError
-from .scenes.polish import SHAKER_JOINT, ImpedancePolishScene, shaker_state, shaker_stiffness
+from .scenes.polish import ImpedancePolishScene
+from .scenes.vibration import Shaker
 from .task_terms import in_range, interval, non_negative, positive, reward_weights
 from .wipe_v1 import WipeV1Env
 
@@ -272,11 +273,8 @@ class PolishV0Env(WipeV1Env):
 
     def _setup_scene(self) -> None:
         super()._setup_scene()
-        m = self.model
-        joint = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, SHAKER_JOINT)
-        self._shaker_qpos = int(m.jnt_qposadr[joint])
-        self._shaker_dof = int(m.jnt_dofadr[joint])
-        m.jnt_stiffness[joint] = shaker_stiffness(self.vibration_freq, float(m.opt.timestep))
+        # the table's spring, tuned to vibration_freq (the scene is compiled once: hard_reset=False)
+        self.shaker = Shaker(self.model, self.sim_env.shaker_joint_names, self.vibration_freq)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         options = dict(options or {})
@@ -299,11 +297,7 @@ class PolishV0Env(WipeV1Env):
             self.spindle_amplitude = non_negative("spindle_amplitude", pins["spindle_amplitude"])
         if "vibration_amplitude" in pins:
             self.vibration_amplitude = in_range("vibration_amplitude", pins["vibration_amplitude"], 0.0, 0.002)
-        d = self.data
-        qpos, qvel = shaker_state(
-            self.vibration_amplitude, self.vibration_freq, self.vibration_phase, float(d.time), self.model.opt.timestep
-        )
-        d.qpos[self._shaker_qpos], d.qvel[self._shaker_dof] = qpos, qvel
+        self.shaker.start(self.data, [self.vibration_amplitude], self.vibration_phase)  # data.time is 0 here
         self._touched = False
         self._step_errors: list[np.ndarray] = []
         self._tracking_error_step = 0.0

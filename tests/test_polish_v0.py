@@ -20,7 +20,7 @@ from scipy.optimize import least_squares
 import impedance_gym  # noqa: F401
 from impedance_gym.control.exceptions import ImpedanceGymError, InvalidTaskArgumentError
 from impedance_gym.envs.polish_v0 import lock_in, spindle_force, vibration_amplitude
-from impedance_gym.envs.scenes.polish import shaker_state, shaker_stiffness
+from impedance_gym.envs.scenes.vibration import SHAKER_INERTIA
 from impedance_gym.policies.polish import PolishForceAware, polish_hand
 from impedance_gym.policies.schedules import hand_schedule
 from impedance_gym.policies.scripted import scripted_policy
@@ -32,16 +32,6 @@ def _fixed(m_vertical: float, zeta: float = 1.0, **kwargs) -> gym.Env:
     gains = {"K": [1500.0, 1500.0, 2000.0, 50.0, 50.0, 50.0], "damping_ratio": zeta,
              "M": [30.0, 30.0, m_vertical, 1.0, 1.0, 1.0]}  # fmt: skip
     return gym.make(ENV_ID, gains="fixed", fixed_gains=gains, **kwargs)
-
-
-def test_discrete_shaker_helpers_are_exact_for_semi_implicit_euler():
-    dt, freq, a, phase = 0.002, 25.0, 2e-5, 0.7
-    k = shaker_stiffness(freq, dt, mass=1.0)
-    x, v = shaker_state(a, freq, phase, 0.0, dt)
-    for n in range(1, 200):  # semi-implicit Euler of x'' = -k x
-        v = v - k * x * dt
-        x = x + v * dt
-        assert x == pytest.approx(a * math.sin(2 * math.pi * freq * n * dt + phase), abs=1e-9 * a)
 
 
 def test_lock_in_recovers_a_sine_beside_the_policy_rate_pattern():
@@ -66,8 +56,9 @@ def test_the_table_follows_its_sine_through_gym_make():
         for _ in range(10):
             env.step(np.zeros(env.action_space.shape))
             t = float(u.data.time)
-            errors.append(abs(u.data.qpos[u._shaker_qpos] - a * math.sin(omega * t + phase)))
+            errors.append(abs(u.shaker.position(u.data)[0] - a * math.sin(omega * t + phase)))
         assert a == 2e-5 and max(errors) < 0.01 * a
+        assert u.shaker.inertia[0] == SHAKER_INERTIA  # the table's own mass, replaced by the shaker's
     finally:
         env.close()
 

@@ -13,17 +13,22 @@ from impedance_gym.control.exceptions import ImpedanceGymError, InvalidTaskArgum
 from impedance_gym.envs.scenes.vibration import SHAKER_INERTIA, Shaker, add_slide_shaker
 
 
-def model_with_shaker(axes=("x", "y"), integrator: str = "Euler", gravcomp: bool = False) -> mujoco.MjModel:
+def model_with_shaker(axes=("x", "y"), integrator: str = "Euler", inertia: str = "armature") -> mujoco.MjModel:
     root = ET.fromstring(f'<mujoco><option timestep="0.002" integrator="{integrator}"/><worldbody/></mujoco>')
-    body = ET.SubElement(root.find("worldbody"), "body", name="plate", pos="0 0 1", gravcomp="1" if gravcomp else "0")
+    body = ET.SubElement(root.find("worldbody"), "body", name="plate", pos="0 0 1")
     ET.SubElement(body, "geom", type="box", size="0.1 0.1 0.01", mass="2")
-    add_slide_shaker(body, "drive", axes)
+    add_slide_shaker(body, "drive", axes, inertia=inertia)
     return mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
 
 
-@pytest.mark.parametrize(("axes", "gravcomp"), [(("x", "y"), False), (("z",), True)])
-def test_the_joints_sample_the_sinusoid_exactly_at_every_physics_step(axes, gravcomp) -> None:
-    model = model_with_shaker(axes, gravcomp=gravcomp)
+@pytest.mark.parametrize(
+    ("axes", "inertia", "dof_inertia"),
+    [(("x", "y"), "armature", SHAKER_INERTIA + 2.0), (("z",), "armature", SHAKER_INERTIA + 2.0),
+     (("z",), "body", SHAKER_INERTIA)],
+)  # fmt: skip
+def test_the_joints_sample_the_sinusoid_exactly_at_every_physics_step(axes, inertia, dof_inertia) -> None:
+    # along z the body's weight is carried by the gravcomp add_slide_shaker sets (10^7 N with inertia="body")
+    model = model_with_shaker(axes, inertia=inertia)
     shaker = Shaker(model, [f"drive_{axis}" for axis in axes], 20.0)
     data = mujoco.MjData(model)
     amplitude = np.array([0.001, -0.0005])[: len(axes)]
@@ -34,7 +39,7 @@ def test_the_joints_sample_the_sinusoid_exactly_at_every_physics_step(axes, grav
         mujoco.mj_step(model, data)
         worst = max(worst, float(np.max(np.abs(shaker.position(data) - shaker.expected(data.time)))))
     assert worst < 1e-12  # the recurrence's exact solution: rounding only
-    assert np.allclose(shaker.inertia, SHAKER_INERTIA + 2.0)
+    assert np.allclose(shaker.inertia, dof_inertia)
 
 
 def test_a_steady_push_moves_the_drive_by_force_over_stiffness() -> None:
@@ -63,4 +68,8 @@ def test_bad_arguments_are_typed_errors() -> None:
     assert isinstance(raised.value, ImpedanceGymError) and isinstance(raised.value, ValueError)
     with pytest.raises(InvalidTaskArgumentError, match="axes"):
         add_slide_shaker(ET.Element("body"), "drive", ("w",))
+    body = ET.Element("body")
+    with pytest.raises(InvalidTaskArgumentError, match="inertia"):
+        add_slide_shaker(body, "drive", ("z",), inertia="geoms")
+    assert len(body) == 0 and "gravcomp" not in body.attrib  # nothing half-changed
     assert math.isfinite(Shaker(model_with_shaker(), ["drive_x", "drive_y"], 15.0).omega)

@@ -13,8 +13,13 @@ amplitude; tested): a drive of unlimited power, as a vibratory feeder's or a sha
 robot's contact forces. Nothing in the arm's physics loop changes, so the
 compiled step loop still runs.
 
-Lateral axes need nothing more; a vertical axis also needs the body's weight carried (``gravcomp="1"`` on
-the body, or the spring's ``springref`` offset by ``m g / k``).
+Lateral axes need nothing more; a vertical axis also needs the body's weight carried: :func:`add_slide_shaker`
+sets ``gravcomp="1"`` on a body it shakes along z (the weight of the body's own sub-bodies is not carried).
+
+The drive's inertia sits either in the joints' ``armature`` (the default: the body keeps its own mass) or, with
+``inertia="body"``, in the body itself, an ``<inertial>`` of :data:`SHAKER_INERTIA` replacing its geoms' mass
+(Polish-v0's table, :mod:`.polish`, built that way first). On slides alone the two differ only by the body's own
+mass, which adds to the armature's 10^6 kg and is replaced by the inertial's; :class:`Shaker` tunes to either.
 """
 
 from __future__ import annotations
@@ -31,24 +36,49 @@ from ...control.exceptions import InvalidTaskArgumentError
 SHAKER_INERTIA = 1.0e6
 """kg (slide joints' ``armature``): the drive's inertia; contact forces of 100 N move it by 1e-4 m/s²."""
 AXES = {"x": "1 0 0", "y": "0 1 0", "z": "0 0 1"}
+BODY_ROTATIONAL_INERTIA = "1e5 1e5 1e5"
+"""kg m² (``inertia="body"``'s ``diaginertia``): only seen if the body can also rotate, which slides alone do not."""
 
 
-def add_slide_shaker(body: ET.Element, prefix: str, axes: Sequence[str] = ("x", "y")) -> list[str]:
+def add_slide_shaker(
+    body: ET.Element, prefix: str, axes: Sequence[str] = ("x", "y"), *, inertia: str = "armature"
+) -> list[str]:
     """Give ``body`` one slide joint per axis (world-aligned in the body's frame), heavy and springless until a
     :class:`Shaker` tunes them. The joints come first among the body's children (MJCF wants joints before
-    sub-bodies only by convention; MuJoCo accepts either).
+    sub-bodies only by convention; MuJoCo accepts either), after the ``<inertial>`` with ``inertia="body"``.
+
+    Args:
+        body: the MJCF ``<body>`` element, changed in place.
+        prefix: the joints' name prefix.
+        axes: among ``"x"``, ``"y"``, ``"z"``; with ``"z"`` the body gets ``gravcomp="1"``.
+        inertia: ``"armature"``: the joints' armature is :data:`SHAKER_INERTIA` (kg); ``"body"``: the body's mass
+            is, an ``<inertial>`` that replaces its geoms' mass, and the armature is 0.
 
     Returns:
         The joints' names, ``f"{prefix}_{axis}"``, in ``axes`` order.
+
+    Raises:
+        InvalidTaskArgumentError: an unknown axis or ``inertia``; ``body`` is then unchanged.
     """
-    names = []
-    for k, axis in enumerate(axes):
+    for axis in axes:
         if axis not in AXES:
             raise InvalidTaskArgumentError(f"shaker axes must be among {sorted(AXES)}, got {axis!r}")
+    if inertia not in ("armature", "body"):
+        raise InvalidTaskArgumentError(f"shaker inertia must be 'armature' or 'body', got {inertia!r}")
+    armature, first = f"{SHAKER_INERTIA:g}", 0
+    if inertia == "body":
+        # MuJoCo's order inside a body: inertial, joints, geoms.
+        inertial = ET.Element("inertial", pos="0 0 0", mass=f"{SHAKER_INERTIA:g}", diaginertia=BODY_ROTATIONAL_INERTIA)
+        body.insert(0, inertial)
+        armature, first = "0", 1
+    if "z" in axes:
+        body.set("gravcomp", "1")
+    names = []
+    for k, axis in enumerate(axes):
         name = f"{prefix}_{axis}"
-        joint = ET.Element("joint", name=name, type="slide", axis=AXES[axis], armature=f"{SHAKER_INERTIA:g}",
+        joint = ET.Element("joint", name=name, type="slide", axis=AXES[axis], armature=armature,
                            damping="0", stiffness="0", limited="false", frictionloss="0")  # fmt: skip
-        body.insert(k, joint)
+        body.insert(first + k, joint)
         names.append(name)
     return names
 
@@ -121,4 +151,4 @@ class Shaker:
         return data.qvel[self.dof_ids].copy()
 
 
-__all__ = ["SHAKER_INERTIA", "Shaker", "add_slide_shaker"]
+__all__ = ["BODY_ROTATIONAL_INERTIA", "SHAKER_INERTIA", "Shaker", "add_slide_shaker"]
