@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import math
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -29,6 +28,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from helpers import wilson  # tests/helpers.py: this script's folder is first on sys.path
 
 import impedance_gym  # noqa: F401  (registers the ids)
 from impedance_gym.eval.stats.statistics import bootstrap_mean_ci
@@ -46,16 +46,6 @@ TRAJECTORIES: tuple[Mapping[str, float], ...] = (
     {"force_setpoint": 40.0, "press_rate": 0.003},
 )
 """The trajectory variants each side's finalists try (the default first)."""
-
-
-def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a proportion (95 % by default)."""
-    if n == 0:
-        return float("nan"), float("nan")
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return centre - half, centre + half
 
 
 def constant(lateral: Mapping[str, float]) -> ScheduleParams:

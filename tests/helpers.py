@@ -29,3 +29,16 @@ class RandomPolicy:
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         return self.space.sample(), None
+
+
+def wilson(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval (no continuity correction) of the proportion ``successes / n``; NaNs when n = 0.
+
+    scipy's ``binomtest(...).proportion_ci(method="wilson")``, for the gap scripts (``*_gap.py``).
+    """
+    if n == 0:
+        return float("nan"), float("nan")
+    from scipy.stats import binomtest  # here, not at the top: most users of this module never need scipy
+
+    interval = binomtest(int(successes), int(n)).proportion_ci(confidence, method="wilson")
+    return float(interval.low), float(interval.high)

@@ -18,13 +18,14 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import math
 import time
 
 import gymnasium as gym
 import numpy as np
+from helpers import wilson  # tests/helpers.py: this script's folder is first on sys.path
 
 import impedance_gym  # noqa: F401  (registers the ids)
+from impedance_gym.eval.stats.statistics import bootstrap_mean_ci
 from impedance_gym.policies.polish import polish_hand
 from impedance_gym.policies.schedules import PhaseGains, PhaseSchedule, ScheduledPolicy, ScheduleParams
 
@@ -33,16 +34,6 @@ EVAL_SEED = 60_000
 GRID_M = (0.5, 0.75, 1.0, 1.25, 1.5, 2.5)
 GRID_ZETA = (1.0, 2.0)
 TRAJECTORIES = ({"force_ref": 10.0, "admittance": 0.3}, {"force_ref": 9.0, "admittance": 0.15})
-
-
-def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval of a proportion."""
-    if n == 0:
-        return float("nan"), float("nan")
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return centre - half, centre + half
 
 
 def fixed_params(env: gym.Env, m_vertical: float, zeta_vertical: float) -> ScheduleParams:
@@ -125,15 +116,13 @@ def main() -> None:
     scheduled = run(env, polish_hand(env), hand_trajectory, evaluation)
     a = np.array([r["success"] for r in best], dtype=float)
     b = np.array([r["success"] for r in scheduled], dtype=float)
-    rng = np.random.default_rng(0)
-    idx = rng.integers(0, len(a), size=(10_000, len(a)))
-    diffs = (b[idx] - a[idx]).mean(axis=1)
+    # paired percentile bootstrap, 10 000 resamples; seed 0 for every comparison (the same resampled episodes)
+    mean, low, high, _ = bootstrap_mean_ci(b - a, reps=10_000)
     result = {
         "best_fixed": {"M_vertical": m, "zeta_vertical": zeta, "trajectory": fixed_trajectory,
                        "success": a.mean(), "wilson": wilson(int(a.sum()), len(a))},
         "hand_schedule": {"trajectory": hand_trajectory, "success": b.mean(), "wilson": wilson(int(b.sum()), len(b))},
-        "paired_difference": {"mean": float((b - a).mean()), "bootstrap_95": [float(np.percentile(diffs, 2.5)),
-                                                                             float(np.percentile(diffs, 97.5))]},
+        "paired_difference": {"mean": mean, "bootstrap_95": [low, high]},
         "n": len(a),
         "selection": {"fixed": [[list(k[:2]), k[2], s] for k, s in fixed], "hand": [[t, s] for t, s in hand]},
         "episodes": {"best_fixed": best, "hand_schedule": scheduled},
@@ -145,8 +134,7 @@ def main() -> None:
         (_, _, trajectory), _ = max((c for c in fixed if c[0][:2] == point), key=lambda c: c[1])
         records = run(env, fixed_params(env, *point), trajectory, evaluation)
         x = np.array([r["success"] for r in records], dtype=float)
-        d = (b[idx] - x[idx]).mean(axis=1)
-        minus = [float((b - x).mean()), float(np.percentile(d, 2.5)), float(np.percentile(d, 97.5))]
+        minus = list(bootstrap_mean_ci(b - x, reps=10_000)[:3])
         interval = wilson(int(x.sum()), len(x))
         also[item] = {"trajectory": trajectory, "success": x.mean(), "wilson": interval, "hand_minus": minus,
                       "episodes": records}  # fmt: skip
