@@ -534,11 +534,15 @@ class FuzzCounts:
 
 def fuzz_configs(env_id: str) -> list[dict[str, str]]:
     """gym.make kwargs the soak cycles through: every gains mode, and for the arm envs both spaces."""
+    from gymnasium.envs.registration import load_env_creator
+
     from .envs.action_space import GAINS_MODES
+    from .envs.task_card import task_card
 
     if _is_unit_mass(env_id):
         return [{"gains": mode} for mode in GAINS_MODES]
-    return [{"gains": mode, "space": space} for space in ("cartesian", "joint") for mode in GAINS_MODES]
+    spaces = load_env_creator(task_card(env_id).entry_point).spaces  # a Cartesian-only task has no joint space
+    return [{"gains": mode, "space": space} for space in spaces for mode in GAINS_MODES]
 
 
 def fuzz_action(rng: np.random.Generator, size: int) -> np.ndarray:

@@ -211,7 +211,8 @@ largest step mean) and ``jammed``.
 
 PegInHole-v0's (same meaning; defaults below where they differ), the base env's
 (``gains="variable_full"``, ``armature_scale=0.02``, ``max_spring_wrench=(100, 4)``,
-``gain_bounds["K"]`` 50-5000 N/m translational), plus:
+``gain_bounds["K"]`` 50-5000 N/m translational), plus (Cartesian space only: ``space="joint"`` raises
+``UnsupportedSpaceError``, since the tracking tolerance is a lateral distance):
 
 | Parameter             | Default          | Meaning                                                       |
 |-----------------------|------------------|---------------------------------------------------------------|
@@ -265,6 +266,8 @@ class FeederInsertEnv(PegInHoleEnv):
     """Insert a peg, carried with a tool-side vibration, into a hole on a vibratory feeder; see the module docstring."""
 
     robosuite_task = ImpedanceFeederScene.__name__
+    applies_tool_force: ClassVar[bool] = True
+    spaces: ClassVar[tuple[str, ...]] = ("cartesian",)
     trajectory_scale = (0.005, 0.05)
     default_armature_scale = ARMATURE_SCALE
     default_max_spring_wrench = MAX_SPRING_WRENCH
@@ -272,8 +275,7 @@ class FeederInsertEnv(PegInHoleEnv):
 
     def __init__(self, gains: str = "variable_full", gain_bounds: Mapping[str, Any] | None = None,
                  **kwargs: Any) -> None:  # fmt: skip
-        if kwargs.get("space", "cartesian") == "cartesian":  # joint space keeps the base's per-joint bounds
-            gain_bounds = {"K": K_BOUNDS, **dict(gain_bounds or {})}
+        gain_bounds = {"K": K_BOUNDS, **dict(gain_bounds or {})}
         self._pins: Mapping[str, float] = {}
         super().__init__(gains=gains, gain_bounds=gain_bounds, **kwargs)
 

@@ -175,7 +175,9 @@ class ImpedanceArm:
             1.0,
             np.r_[np.full(3, 2.0), np.full(3, 0.2)] if config.space == "cartesian" else np.full(self.n, 1.0),
         )
-        self.external_wrench: np.ndarray | None = None
+        self.external_wrench: np.ndarray | None = None  # what the next physics step applies: user's + profile's
+        self.user_wrench: np.ndarray | None = None  # set_external_wrench's
+        self._wrench_profile: Callable[[float], np.ndarray] | None = None
         self.tank = EnergyTank(config.tank_capacity) if config.passivity == "tank" else None
         # Read at every physics step: views and flags fetched once (MjData attribute lookups are not free).
         self._cartesian = config.space == "cartesian"
@@ -237,6 +239,7 @@ class ImpedanceArm:
         # The tank's observer: (V, e) at the last booked instant and the feedback the law used since, (d,).
         self._observed: tuple[float, np.ndarray] | None = None
         self._port = np.zeros(self.gain_dim)
+        self._wrench_profile = None
         self.set_external_wrench(None)
         self.set_external_joint_torque(None)
         self.unstable = False
@@ -442,10 +445,10 @@ class ImpedanceArm:
     def set_external_wrench(self, wrench: np.ndarray | None) -> None:
         """Apply a persistent world-frame wrench [force (N); torque (N·m)] at the end effector; None clears it.
 
-        It acts on the body beyond the wrist sensor, so the sensor feels it as it feels a contact.
+        It acts on the body beyond the wrist sensor, so the sensor feels it as it feels a contact. A task's
+        profile (:meth:`set_external_wrench_profile`) keeps acting beside it: the two are summed.
         """
-        self.external_wrench = None if wrench is None else as_array("wrench", wrench, (6,))
-        self._wrench_profile: Callable[[float], np.ndarray] | None = None  # a constant wrench replaces a profile
+        self.user_wrench = None if wrench is None else as_array("wrench", wrench, (6,))
         self.data.xfrc_applied[self.tool_body_id] = 0.0
         self._apply_external_wrench()
 
@@ -454,15 +457,20 @@ class ImpedanceArm:
         gives the [force (N); torque (N·m)] (6,) the next physics step applies at the end effector, beyond the
         wrist sensor (as :meth:`set_external_wrench`); None clears it. The profile is not validated per step:
         it must return finite (6,) arrays. While set, the law runs on its Python path (as with any applied
-        wrench)."""
-        self.set_external_wrench(None if profile is None else profile(float(self.data.time)))
+        wrench). A wrench of :meth:`set_external_wrench` adds to it; :meth:`reset` clears both."""
         self._wrench_profile = profile
+        self.data.xfrc_applied[self.tool_body_id] = 0.0
+        self._apply_external_wrench()
 
     def _apply_external_wrench(self) -> None:
+        profile, user = self._wrench_profile, self.user_wrench
+        if profile is None:
+            self.external_wrench = user
+        else:
+            wrench = profile(float(self.data.time))
+            self.external_wrench = wrench if user is None else wrench + user
         if self.external_wrench is None:
             return
-        if self._wrench_profile is not None:
-            self.external_wrench = self._wrench_profile(float(self.data.time))
         d, body = self.data, self.tool_body_id
         force, torque = self.external_wrench[:3], self.external_wrench[3:]
         # xfrc_applied acts at the body's centre of mass: move the torque there.

@@ -93,6 +93,7 @@ Wipe-v1's, plus ``spindle_amplitude`` (N), ``vibration_amplitude`` (m), ``touche
 ## Arguments
 Wipe-v1's (defaults changed: ``table_height_range`` (-0.005, 0.005) m, ``force_limit`` 200 N,
 ``success_fraction`` 0.5, ``in_band_fraction`` 0.8, ``armature_scale`` 0, ``gain_bounds["M"]`` (0.5, 4)), plus:
+(Cartesian space only: ``space="joint"`` raises ``UnsupportedSpaceError``, since the tolerances are Cartesian.)
 
 ======================  =================  ================================================================
 argument                default            meaning
@@ -220,6 +221,8 @@ class PolishV0Env(WipeV1Env):
         super().__init__(*args, gain_bounds={"M": M_RATIO_BOUNDS, **dict(gain_bounds or {})}, **kwargs)
 
     robosuite_task = ImpedancePolishScene.__name__
+    applies_tool_force: ClassVar[bool] = True
+    spaces: ClassVar[tuple[str, ...]] = ("cartesian",)
     default_armature_scale: ClassVar[float] = 0.0
     reset_options: ClassVar[frozenset[str]] = frozenset({"spindle_amplitude", "vibration_amplitude"})
 

@@ -32,7 +32,7 @@ import numpy as np
 from gymnasium.utils import EzPickle
 
 from ..control import so3_exp, so3_log
-from ..control.exceptions import InvalidGainsError, NonFiniteError, ShapeError
+from ..control.exceptions import InvalidGainsError, InvalidTaskArgumentError, NonFiniteError, ShapeError
 from ..control.stability import DEFAULT_INERTIA_FLOOR
 from . import registered_episode_steps
 from .action_space import (
@@ -134,6 +134,10 @@ def _quat_wxyz(rotation: np.ndarray) -> np.ndarray:
     return quat
 
 
+class UnsupportedSpaceError(InvalidTaskArgumentError):
+    """A control space the task does not support (its ``spaces``): raised before anything is built."""
+
+
 class RobosuiteImpedanceEnv(gym.Env, EzPickle):
     """A robosuite arm driven by the impedance law; subclasses define the task.
 
@@ -189,6 +193,10 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
     robosuite_kwargs: ClassVar[Mapping[str, Any]] = {}
     #: robots the task supports (None: any robosuite arm).
     supported_robots: ClassVar[tuple[str, ...] | None] = None
+    #: the task applies a force of its own at the tool (a vibrating spindle or tool), beside set_external_wrench's.
+    applies_tool_force: ClassVar[bool] = False
+    #: the control spaces the task supports (a task judging Cartesian tolerances has only "cartesian").
+    spaces: ClassVar[tuple[str, ...]] = ("cartesian", "joint")
     #: virtual-trajectory increment per policy step at |a| = 1: metres, radians (Cartesian), radians (joint).
     trajectory_scale: ClassVar[tuple[float, float]] = (0.02, 0.1)
     joint_trajectory_scale: ClassVar[float] = 0.05
@@ -229,6 +237,9 @@ class RobosuiteImpedanceEnv(gym.Env, EzPickle):
         max_spring_wrench: Any = "default",
         **task_kwargs: Any,
     ) -> None:
+        if space in ("cartesian", "joint") and space not in self.spaces:  # other values: the arm's own error
+            raise UnsupportedSpaceError(f"{type(self).__name__} judges Cartesian tolerances: space must be one of "
+                                        f"{list(self.spaces)}, got {space!r}")  # fmt: skip
         EzPickle.__init__(self, robot=robot, space=space, gains=gains, model=model,
                           ext_force_source=ext_force_source, fixed_gains=fixed_gains, gain_bounds=gain_bounds,
                           control_freq=control_freq, render_mode=render_mode, sensor=sensor, mass_scale=mass_scale,

@@ -26,6 +26,7 @@ def warm_up(steps: int = 2) -> float:
     """Step every robosuite task's env ``steps`` times in each of :data:`VARIANTS`; the wall time it took, s."""
     import gymnasium as gym
     import numpy as np
+    from gymnasium.envs.registration import load_env_creator
 
     from . import register_envs, task_cards
 
@@ -36,6 +37,8 @@ def warm_up(steps: int = 2) -> float:
         if card.backend != "robosuite":
             continue
         for kwargs in VARIANTS:
+            if kwargs.get("space", "cartesian") not in load_env_creator(card.entry_point).spaces:
+                continue  # a Cartesian-only task in joint space: the other tasks compile those kernels
             env = gym.make(card.id, **kwargs)
             env.reset(seed=0)
             for _ in range(steps):

@@ -226,3 +226,13 @@ def test_the_hand_schedule_inserts_where_the_heavy_and_the_light_fixed_gains_fai
     assert outcomes["hand"]["is_success"]
     assert outcomes["heavy"]["jammed"] and not outcomes["heavy"]["tracking_violated"]
     assert outcomes["light"]["tracking_violated"] and not outcomes["light"]["jammed"]
+
+
+@pytest.mark.parametrize("env_id", ["impedance_gym/FeederInsert-v0", "impedance_gym/Polish-v0"])
+def test_a_cartesian_only_task_refuses_joint_space_before_it_builds(env_id):
+    from impedance_gym.envs.robosuite_env import UnsupportedSpaceError
+
+    with pytest.raises(UnsupportedSpaceError, match=r"space must be one of \['cartesian'\], got 'joint'"):
+        gym.make(env_id, space="joint")
+    with pytest.raises(ValueError):  # a ValueError, as every bad argument
+        gym.make(env_id, space="joint")

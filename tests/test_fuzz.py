@@ -254,8 +254,10 @@ class EnvMachine(RuleBasedStateMachine):
         if self.unit_mass:
             assert self.base._push == 0.0, "reset must clear the external wrench"
         else:
-            assert self.base.arm.external_wrench is None, "reset must clear the external wrench"
-            assert not self.base.data.xfrc_applied.any(), "reset must clear the applied wrench"
+            assert self.base.arm.user_wrench is None, "reset must clear the external wrench"
+            if not self.base.applies_tool_force:  # a task's own tool force (a spindle) stays
+                assert self.base.arm.external_wrench is None
+                assert not self.base.data.xfrc_applied.any(), "reset must clear the applied wrench"
 
     def _rejected(self, call, expected: str) -> None:
         before = snapshot(self.env)
@@ -323,11 +325,15 @@ class EnvMachine(RuleBasedStateMachine):
         if self.unit_mass:
             assert self.base._push == (0.0 if wrench is None else wrench[0])
         elif wrench is None:
-            assert self.base.arm.external_wrench is None
-            assert not self.base.data.xfrc_applied.any()
+            assert self.base.arm.user_wrench is None
+            if not self.base.applies_tool_force:
+                assert self.base.arm.external_wrench is None
+                assert not self.base.data.xfrc_applied.any()
         else:
-            np.testing.assert_array_equal(self.base.arm.external_wrench, wrench)
-            assert self.base.arm.external_wrench is not wrench, "the env must copy the caller's array"
+            np.testing.assert_array_equal(self.base.arm.user_wrench, wrench)
+            assert self.base.arm.user_wrench is not wrench, "the env must copy the caller's array"
+            if not self.base.applies_tool_force:
+                np.testing.assert_array_equal(self.base.arm.external_wrench, wrench)
 
     @rule(data=st.data())
     def set_wrench_rejected(self, data: st.DataObject) -> None:

@@ -131,7 +131,7 @@ def test_contact_ripple_follows_the_series_impedance_formula():
     assert points[2][0] > 2.0 * points[0][0]  # the heavy arm ripples more than twice as much as the light one
 
 
-def test_a_wrench_profile_is_the_constant_wrench_when_constant_and_set_external_wrench_replaces_it():
+def test_a_wrench_profile_is_the_constant_wrench_when_constant_and_a_user_wrench_adds_to_it():
     wrench = np.array([0.0, 0.0, -5.0, 0.0, 0.0, 0.0])
     out = []
     for use_profile in (False, True):
@@ -146,6 +146,13 @@ def test_a_wrench_profile_is_the_constant_wrench_when_constant_and_set_external_
             for _ in range(3):
                 obs, *_ = env.step(np.zeros(env.action_space.shape))
             out.append(obs)
+            if use_profile:  # a user's wrench adds to the profile, and clearing it leaves the profile
+                arm.set_external_wrench(wrench)
+                env.step(np.zeros(env.action_space.shape))
+                np.testing.assert_array_equal(arm.external_wrench, 2.0 * wrench)
+                arm.set_external_wrench(None)
+                np.testing.assert_array_equal(arm.external_wrench, wrench)
+                arm.set_external_wrench_profile(None)
             arm.set_external_wrench(None)
             assert arm._wrench_profile is None and arm.external_wrench is None
         finally:
