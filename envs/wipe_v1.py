@@ -129,6 +129,37 @@ The best fixed gains reach 0.70, near the 3/4 of the analytic argument. In a 12-
 probe the hand schedule's loop ended at K*z from 254 to 2000 N/m, depending on the table.
 ``docs/results.md`` (oracle section, "Wipe-v1") has the budgets and wall-clock.
 
+### With the force-aware trajectory (issue 27): a trajectory gap
+The same command with the oracle's force-aware lines (the card's
+:class:`~impedance_gym.policies.force_aware.WipeGuardedAdmittance`: the baseline's hover and sweep, a guarded
+landing at ``approach_speed`` until the F/T normal force exceeds ``contact_threshold``, then admittance on the
+low-passed normal force toward ``force_ref``; CMA-ES over the fixed K* (3 groups), zeta and its 6 params jointly
+from the best grid point and the family's defaults, 16 trials, 12 149 env steps; the schedule family and the
+same params from the hand schedule, 20 trials, 12 379 env steps; 1430 s on a shared CPU)::
+
+    impedance-gym oracle --env impedance_gym/Wipe-v1 --episodes 50 --select-episodes 10 \
+        --search-episodes 4 --budget 12000 --top-k 3 --grid-K lateral=1500 \
+        vertical=150,200,250,330,400,500,700,1000,1500,2000 rotation=50 \
+        --grid-zeta 0.7 1.0 1.5 --out runs/oracle/wipe_v1_traj
+
+=================================  ===================  ===================  ==================
+configuration                      success              force RMSE (N)       peak force (N)
+=================================  ===================  ===================  ==================
+best fixed, scripted (as above)    0.70 [0.58, 0.82]    6.43 [6.00, 6.90]    50.0 [49.1, 51.0]
+hand schedule (best schedule)      0.96 [0.90, 1.00]    3.89 [3.71, 4.09]    51.9 [50.3, 53.6]
+best fixed, force-aware (trial 0)  0.94 [0.88, 1.00]    3.78 [3.58, 3.98]    48.2 [46.6, 49.7]
+schedule, force-aware (trial 0)    0.96 [0.90, 1.00]    3.65 [3.41, 3.89]    49.2 [47.3, 51.0]
+hand - best fixed, force-aware     +0.02 [-0.06, 0.10]  +0.11 [-0.12, 0.33]  +3.8 [1.9, 5.8]
+                                   2 %: no gap          -3 %: no gap         no gap
+verdict                            **trajectory gap**   **trajectory gap**   no gap
+=================================  ===================  ===================  ==================
+
+The best fixed gains on the force-aware trajectory are the grid's (K* 1500 / 1500 / 400 N/m, 50 N·m/rad,
+zeta 1.5) with the family's defaults (trial 0: landing 4 cm/s, threshold 2 N, admittance 1e-4 m/N per step
+toward 10 N, at most 2 cm/s, force low-pass weight 0.8; set by hand on a few episodes of seed 90 at these
+gains). **The whole of this task's gap is the trajectory's**: regulating the normal force through the target
+at a fixed K*z holds the band at any table height, as the schedule's force loop on K*z does.
+
 ## Version history
 * v1: Wipe-v0 with an unobserved table height, a fragile table and an in-band success
   (issue 12); v0 is unchanged.
