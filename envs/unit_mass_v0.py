@@ -237,8 +237,8 @@ control, **no gap** on every metric:
 | optimised schedule (trial 72; best scripted), scripted | 1.00 [1, 1] | 1.28 [1.24, 1.33] | 10.1 [9.78, 10.4] |
 | best fixed (K* 855 N/m, ζ 0.44), force-aware (trial 69) | 1.00 [1, 1] | 0.97 [0.94, 1.00] | 14.6 [13.9, 15.3] |
 | optimised schedule, force-aware (trial 104; best schedule) | 1.00 [1, 1] | 0.90 [0.89, 0.91] | 11.6 [11.4, 11.7] |
-| best schedule − best fixed, scripted (paired) | 0 [0, 0] | −0.49 [−0.54, −0.45], 35 %: gap | −0.12 [−0.35, 0.13]: no gap |
-| best schedule − best fixed, force-aware (paired) | 0 [0, 0] | −0.067 [−0.094, −0.039], 7 %: no gap | −3.05 [−3.8, −2.3], 21 %: gap |
+| best schedule − fixed, scripted | 0 [0, 0] | −0.49 [−0.54, −0.45], 35 %: gap | −0.12 [−0.35, 0.13]: no gap |
+| best schedule − fixed, force-aware | 0 [0, 0] | −0.067 [−0.094, −0.039]: no gap | −3.05 [−3.8, −2.3], 21 %: gap |
 | verdict | no gap | no gap | no gap |
 
 Each of the schedule's wins over one fixed line is matched by the other fixed line (its time by the force-aware
