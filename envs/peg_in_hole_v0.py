@@ -156,6 +156,13 @@ success is out of reach (1.00 would be +11 %), and the
 peak force is set by the impacts of robosuite's armature (see PegInHole-v1's spec), not by the gains.
 PegInHole-v1 is the version with a gap.
 
+With the oracle's force-aware lines (issue 27; the card's
+:class:`~impedance_gym.policies.force_aware.PegGuardedInsert`; the same command with ``--out runs/oracle/peg_traj``;
+271 s) it stays a control: best fixed, scripted 0.90 [0.80, 0.98] success; best schedule (optimised, scripted) 0.94
+[0.86, 1.00]; best fixed on the force-aware trajectory 0.94 [0.86, 1.00] (peak force 573 N against the scripted
+line's 218 N: the family's 42 N press was set for PegInHole-v1); verdict **no gap** on success, peak force and
+time to success (``docs/results.md``, "Oracle with a force-aware trajectory").
+
 ## Version history
 * v0: initial release. Revised in place (nothing depended on it yet, issue 10):
   the virtual target's fixed offset bound became the spring-wrench bound
