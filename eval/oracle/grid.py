@@ -19,7 +19,8 @@ class Grid:
     Attributes:
         K: group -> K* values (N/m; N·m/rad for rotation).
         damping_ratio: zeta values, applied to every axis.
-        M: group -> M* values (kg), only in ``variable_full`` (empty: the env's fixed M*).
+        M: group -> M* values, only in ``variable_full`` (empty: the env's fixed M*): kg on UnitMass, and on an arm
+            whose M* bounds are relative (the default) ratios to diag Lambda, clipped to the bounds.
     """
 
     K: Mapping[str, tuple[float, ...]]
@@ -74,7 +75,7 @@ class GridOverride:
     Attributes:
         K: group -> K* values (N/m; N·m/rad for rotation).
         damping_ratio: zeta values (None: the default grid's).
-        M: group -> M* values (kg), ``variable_full`` only.
+        M: group -> M* values, ``variable_full`` only (kg, or ratios to diag Lambda where the bounds are relative).
     """
 
     K: Mapping[str, tuple[float, ...]] = dataclasses.field(default_factory=dict)
