@@ -164,6 +164,27 @@ selection episodes, where several grid points
 tied at success 1.0 (broken by return); the chosen one reached 0.60 on the evaluation episodes. A
 finer selection could well find fixed gains that close the gap; Wipe-v1 is the version built for one.
 
+## Oracle with the force-aware trajectory (issue 27): a trajectory gap
+
+The same command, with the oracle's force-aware lines (:class:`~impedance_gym.policies.force_aware.
+WipeGuardedAdmittance`, searched jointly with the fixed gains, and with the schedule, each with the 6 000-step
+budget; 611 s on 2 cores shared with other work)::
+
+    impedance-gym oracle --env impedance_gym/Wipe-v0 --episodes 50 --select-episodes 4 \
+        --search-episodes 2 --budget 6000 --top-k 2 --out runs/oracle/wipe_traj
+
+| configuration | success | force RMSE (N) | peak force (N) |
+|---|---|---|---|
+| best fixed (K* 1500 / 1500 / 150 N/m, zeta 1), scripted | 0.60 [0.46, 0.74] | 18.7 [13.2, 25.0] | 155 [124, 188] |
+| optimised schedule (trial 1), scripted | 0.84 [0.74, 0.94] | 11.6 [7.8, 16.5] | 116 [96, 137] |
+| best fixed (K* 848 / 848 / 368 N/m, zeta 1.28), force-aware (trial 12) | **0.98** [0.94, 1] | 4.5 [4.3, 4.7] | 49 [47, 52] |
+| optimised schedule, force-aware (trial 0) | 0.98 [0.94, 1] | 3.4 [3.2, 3.6] | 48 [46, 50] |
+| optimised, scripted - best fixed, force-aware (paired) | -0.14 [-0.24, -0.06] | +7.1 [3.3, 11.9] | +67 [46, 88] |
+| verdict | **trajectory gap** | **trajectory gap** | **trajectory gap** |
+
+Fixed gains on a trajectory that lands guarded and regulates the normal force through the target wipe in 98 %
+of the episodes; Wipe-v0's gap was the scripted trajectory's, on every headline metric.
+
 ## Version history
 * v0: initial release. Revised in place (nothing depended on it yet, issue 10):
   the virtual target's fixed offset bound became the spring-wrench bound
