@@ -177,8 +177,8 @@ budget; 611 s on 2 cores shared with other work)::
 |---|---|---|---|
 | best fixed (K* 1500 / 1500 / 150 N/m, zeta 1), scripted | 0.60 [0.46, 0.74] | 18.7 [13.2, 25.0] | 155 [124, 188] |
 | optimised schedule (trial 1), scripted | 0.84 [0.74, 0.94] | 11.6 [7.8, 16.5] | 116 [96, 137] |
-| best fixed (K* 848 / 848 / 368 N/m, zeta 1.28), force-aware (trial 12) | **0.98** [0.94, 1] | 4.5 [4.3, 4.7] | 49 [47, 52] |
-| optimised schedule, force-aware (trial 0) | 0.98 [0.94, 1] | 3.4 [3.2, 3.6] | 48 [46, 50] |
+| best fixed (K* 848 / 848 / 368 N/m, zeta 1.28), force-aware | **0.98** [0.94, 1] | 4.5 [4.3, 4.7] | 49 [47, 52] |
+| optimised schedule (trial 0), force-aware | 0.98 [0.94, 1] | 3.4 [3.2, 3.6] | 48 [46, 50] |
 | optimised, scripted - best fixed, force-aware (paired) | -0.14 [-0.24, -0.06] | +7.1 [3.3, 11.9] | +67 [46, 88] |
 | verdict | **trajectory gap** | **trajectory gap** | **trajectory gap** |
 
