@@ -250,7 +250,7 @@ from ..control.exceptions import InvalidTaskArgumentError
 from .peg_in_hole_v0 import SUCCESS_DEPTH, PegInHoleEnv
 from .scenes.feeder import ImpedanceFeederScene
 from .scenes.vibration import Shaker
-from .task_terms import in_range, interval, positive, reward_weights
+from .task_terms import in_range, interval, positive, raised_cosine_fade, reward_weights
 
 ARMATURE_SCALE = 0.02
 """``armature_scale`` default (PegInHole-v1's): robosuite's rotor inertia x 0.02 (0.1 kg·m² on joint 1)."""
@@ -395,8 +395,7 @@ class FeederInsertEnv(PegInHoleEnv):
             self._applied = np.zeros(3)
         else:
             t = d.time - self._t0
-            edge = min(t, self.disturbance_ramp)
-            envelope = 0.5 - 0.5 * math.cos(math.pi * edge / self.disturbance_ramp)
+            envelope = raised_cosine_fade(t, self.disturbance_ramp)
             angle = 2.0 * math.pi * self.disturbance_freq * t + self.disturbance_phase
             self._applied = envelope * self.disturbance_amplitude * np.array([math.cos(angle), math.sin(angle), 0.0])
             target, tip = self.arm.target.position, d.site_xpos[self.arm.site_id]

@@ -173,18 +173,16 @@ import numpy as np
 from ..control.exceptions import InvalidTaskArgumentError
 from .scenes.polish import ImpedancePolishScene
 from .scenes.vibration import Shaker
-from .task_terms import in_range, interval, non_negative, positive, reward_weights
+from .task_terms import faded_sine, in_range, interval, non_negative, positive, reward_weights
 from .wipe_v1 import WipeV1Env
 
 TOUCH_THRESHOLD = 0.5
 """N: a true contact force on the tool above this is the first touch, which stops the spindle."""
 
 
-def spindle_force(amplitude: float, phase: float, freq: float, ramp: float, time: float) -> float:
-    """The spindle's axial vibration force (N, along world z, the tool's normal) at ``time`` (s) since the episode
-    began: ``A sin(w t + phi)``, faded in by a raised cosine over ``ramp`` s (exactly 1 from then on)."""
-    envelope = 0.5 - 0.5 * math.cos(math.pi * min(time, ramp) / ramp)
-    return envelope * amplitude * math.sin(2.0 * math.pi * freq * time + phase)
+spindle_force = faded_sine
+"""The spindle's axial vibration force (N, along world z, the tool's normal) at ``time`` (s) since the episode
+began: ``A sin(w t + phi)``, faded in by a raised cosine over ``ramp`` s (exactly 1 from then on)."""
 
 
 def lock_in(times: np.ndarray, values: np.ndarray, freq: float) -> tuple[np.ndarray, np.ndarray]:

@@ -13,6 +13,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from ..control.exceptions import InvalidRewardWeightError, InvalidTaskArgumentError
 
 
@@ -114,3 +116,15 @@ def capped_excess(value: float, limit: float, scale: float = 1.0, cap: float = m
 def band_distance(value: float, low: float, high: float) -> float:
     """The distance of ``value`` outside ``[low, high]`` (0 inside), in ``value``'s units."""
     return max(0.0, low - value) + max(0.0, value - high)
+
+
+def raised_cosine_fade(time: Any, ramp: float) -> Any:
+    """A fade-in, 0 at ``time`` 0 and exactly 1 from ``ramp`` (s) on (``cos(pi) = -1`` in floating point): numpy's
+    cos, for floats as for arrays, so a single env and a batched one agree bit for bit."""
+    return 0.5 - 0.5 * np.cos(np.pi * np.minimum(time, ramp) / ramp)
+
+
+def faded_sine(amplitude: Any, phase: Any, freq: float, ramp: float, time: Any) -> Any:
+    """``A sin(2 pi f t + phi)`` faded in by :func:`raised_cosine_fade` over ``ramp`` s: a vibration disturbance (N)
+    at ``time`` (s) since it began."""
+    return raised_cosine_fade(time, ramp) * amplitude * np.sin(2.0 * np.pi * freq * time + phase)

@@ -137,7 +137,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..control.exceptions import InvalidTaskArgumentError
-from .task_terms import interval, non_negative, positive, reward_weights
+from .task_terms import faded_sine, interval, non_negative, positive, reward_weights
 from .unit_mass_v0 import UnitMassEnv
 
 Values = float | np.ndarray
@@ -155,11 +155,9 @@ def wall_motion(surface: Values, amplitude: Values, phase: Values, freq: float, 
     return surface + amplitude * np.sin(angle), omega * amplitude * np.cos(angle)
 
 
-def disturbance_force(amplitude: Values, phase: Values, freq: float, ramp: float, time: Values) -> Values:
-    """The free-motion disturbance (N) at ``time`` (s): ``A sin(w t + phi)``, faded in by a raised cosine over
-    ``ramp`` seconds (exactly 1 from then on: ``cos(pi) = -1`` in floating point)."""
-    envelope = 0.5 - 0.5 * np.cos(np.pi * np.minimum(time, ramp) / ramp)
-    return envelope * amplitude * np.sin(2.0 * np.pi * freq * time + phase)
+disturbance_force = faded_sine
+"""The free-motion disturbance (N) at ``time`` (s): ``A sin(w t + phi)``, faded in by a raised cosine over ``ramp``
+seconds (:func:`~impedance_gym.envs.task_terms.faded_sine`)."""
 
 
 EPISODE_DRAWS = ("disturbance_amplitude", "disturbance_phase", "vibration_amplitude", "vibration_phase")
