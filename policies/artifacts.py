@@ -75,6 +75,16 @@ class MissingLearnerError(AgentArtifactError, ImportError):
     """The library of an algorithm in :data:`ALGOS` is not installed (sbx: ``pip install sbx-rl``)."""
 
 
+def one_xla_thread() -> None:
+    """Set ``XLA_FLAGS`` to :data:`XLA_ONE_THREAD` before JAX is first imported (a flag set already wins; once JAX
+    is loaded, XLA has read its flags and this does nothing)."""
+    import os
+    import sys
+
+    if "jax" not in sys.modules:
+        os.environ.setdefault("XLA_FLAGS", XLA_ONE_THREAD)
+
+
 def algo_class(algo: str) -> type:
     """The class of ``algo``: stable-baselines3's ``PPO``, ``SAC``, ``TD3``, or sbx's ``SAC`` / ``CrossQ``
     (``"sbx_sac"``, ``"sbx_crossq"``); all have SB3's API (``learn``, ``predict``, ``save``/``load``).
@@ -83,11 +93,7 @@ def algo_class(algo: str) -> type:
         MissingLearnerError: an sbx algorithm without sbx installed.
     """
     if algo in SBX_ALGOS:
-        import os
-        import sys
-
-        if "jax" not in sys.modules:
-            os.environ.setdefault("XLA_FLAGS", XLA_ONE_THREAD)
+        one_xla_thread()
         try:
             import sbx
         except ImportError as error:

@@ -114,14 +114,10 @@ def env_rate(env_id: str, gains: str = "variable_kd", steps: int = 300, seed: in
 
 
 def _learner_class(candidate: LearnerCandidate) -> type | None:
-    if candidate.module == "sbx":
-        import os
-        import sys
+    if candidate.module == "sbx":  # JAX on one thread, as training loads it
+        from ..policies.artifacts import one_xla_thread
 
-        from ..policies.artifacts import XLA_ONE_THREAD
-
-        if "jax" not in sys.modules:  # as policies.artifacts.algo_class loads it for training
-            os.environ.setdefault("XLA_FLAGS", XLA_ONE_THREAD)
+        one_xla_thread()
     try:
         return getattr(importlib.import_module(candidate.module), candidate.algo)
     except ImportError:
