@@ -152,11 +152,34 @@ zeta 1: 0.02 [0.00, 0.10] (vibration over 30 µm in 84 % of the episodes, band m
 [0.00, 0.07] (20 %, 0 %); 2.5, zeta 2: 0.00 [0.00, 0.07] (0 %, 0 %). The hand schedule minus each: +0.98
 [0.94, 1.00], +1.00, +1.00. The margins are the table's: the schedule's vibration (16-27 µm over the 50
 evaluation episodes) and ripple sit 10-40 % inside the tolerances.
-The official ``impedance-gym oracle`` (its force-aware line, branch ``oracle_traj``, merged here) is still to be
-run on this id at full size, with ``--gains variable_full`` and an M* grid (on the arm the grid's and the
-schedules' M* are ratios to diag Lambda, clipped to ``gain_bounds["M"]``). Its ``--smoke`` run (n = 5, grid
-vertical M* 0.5 and 4) ran end to end: hand schedule 0.8 against 0 for both fixed lines, "trajectory-proof gap" on
-success; on peak force the schedule was worse (69 against 34 N: it lands heavy), on force RMSE no gap.
+
+## Oracle (issue 27): the official run, with the force-aware line
+One command (1829 s on 2 cores shared with two other jobs)::
+
+    impedance-gym oracle --env impedance_gym/Polish-v0 --gains variable_full --episodes 50 \
+        --select-episodes 4 --search-episodes 2 --budget 6000 --top-k 2 --grid-K lateral=1500 vertical=2000 \
+        --grid-zeta 1 2 --grid-M lateral=4 vertical=0.5,0.75,1,1.25,1.5,2.5 --out runs/oracle/polish_v0
+
+The grid is the gap table's (vertical M* ratio x zeta, lateral ratio 4), on the task's scripted baseline (the
+force-aware family at its defaults); both CMA-ES lines searched the gains
+(M* included) and :class:`~impedance_gym.policies.polish.PolishForceAware`'s params jointly, 6000 env steps
+each. n = 50 evaluation episodes (seeds no choice saw), 95 % bootstrap CIs:
+
+==================================================  ===================  ===============  ================
+configuration                                       success              force RMSE (N)   peak force (N)
+==================================================  ===================  ===============  ================
+best fixed, grid (M* ratio z 1.25, zeta 2)          0.04 [0, 0.10]       9.36             44.8
+best fixed, force-aware trajectory (searched)       **0.00** [0, 0]      7.49             38.9
+hand schedule (chosen on the selection)             **0.96** [0.90, 1]   7.53             55.8
+optimised schedule                                  0.78 [0.66, 0.88]    5.04             37.4
+optimised schedule, force-aware trajectory          0.90 [0.82, 0.98]    4.42             27.7
+==================================================  ===================  ===============  ================
+
+Verdict, the hand schedule against the best fixed gains with the best force-aware trajectory (paired, n = 50):
+success +0.96 [0.90, 1.00], **trajectory-proof gap**; force RMSE +0.04 [-0.66, 0.78] N and peak force +16.9
+[8.0, 25.6] N, no gap (the hand schedule lands with r = 4, heavy). Against the same fixed line the optimised
+schedule with the force-aware trajectory also wins on force RMSE (-3.07 [-4.38, -1.90] N, 41 %) and peak force
+(-11.2 [-21.4, -3.5] N, 29 %), but the selection chose the hand schedule, so the verdict is on success only.
 
 ## Version history
 * v0: new (issue 27).
