@@ -19,8 +19,10 @@ gains in force. For the designed loop that is the damper's dissipation; on the
 simulated arm it also carries what the design does not: torque saturation, the
 zero-order hold, the one-step-old force feedback, the virtual trajectory's
 discontinuities. Any of those that *adds* energy drains the tank, and can drive
-it below zero (a debt): while in debt no costly gain change is admitted, and the
-arm raises its damping (``ImpedanceArm``) until the loop has paid it back.
+it below zero (a debt): while in debt no costly gain change is admitted, and, once
+any gain change was asked for, the arm raises its damping and scales saturated
+torques as a whole (``ImpedanceArm``) until the loop has paid the debt back. A tank
+never asked to change the gains is transparent.
 Hence, with ``W`` the port's work and ``T`` the tank's energy,
 
     V(t) + T(t) <= V(0) + T(0) + W(t)      at all times,
@@ -42,6 +44,10 @@ def impedance_energy(gains: ImpedanceGains, error: np.ndarray, error_rate: np.nd
     return 0.5 * float(error_rate @ gains.inertia @ error_rate + error @ gains.stiffness @ error)
 
 
+CHANGE_RTOL = 1e-9
+"""Gains within this relative difference of those in force are no change (the action decode's rounding)."""
+
+
 class EnergyTank:
     """The tank's state and its operations; one per controlled arm.
 
@@ -61,9 +67,11 @@ class EnergyTank:
         self.reset()
 
     def reset(self) -> None:
-        """Back to the initial energy, no debt."""
+        """Back to the initial energy, no debt, no change asked for."""
         self.energy = self.initial
         self.largest_debt = 0.0
+        self.asked_to_change = False
+        self._first_admission = True
 
     @property
     def in_debt(self) -> bool:
@@ -82,6 +90,14 @@ class EnergyTank:
         if self.energy < -self.largest_debt:
             self.largest_debt = -self.energy
 
+    @property
+    def answers_for_debt(self) -> bool:
+        """True while in debt once any gain change was asked of the tank: the arm then raises its damping and scales
+        saturated torques instead of clipping them. A tank never asked to change the gains is transparent, so a
+        constant-gain loop runs bit for bit as without it (a debt it runs up is the actuator's saturation, which no
+        gain change caused; it is still booked and reported in :attr:`largest_debt`)."""
+        return self.energy < 0.0 and self.asked_to_change
+
     @staticmethod
     def dissipated_power(gains: ImpedanceGains, error_rate: np.ndarray) -> float:
         """``ėᵀ B* ė``, W: what the damper takes out of the designed loop."""
@@ -97,6 +113,13 @@ class EnergyTank:
         returns energy is always admitted (it pays back a debt first); in debt, no
         change that costs energy is.
         """
+        if self._first_admission:  # the loop's own gains replace the arm's reset gains: not a change of the loop
+            self._first_admission = False
+        elif not self.asked_to_change:
+            self.asked_to_change = not all(
+                np.allclose(a, b, rtol=CHANGE_RTOL, atol=0.0)
+                for a, b in ((new.stiffness, old.stiffness), (new.damping, old.damping), (new.inertia, old.inertia))
+            )
         cost = impedance_energy(new, error, error_rate) - impedance_energy(old, error, error_rate)
         if cost <= self.energy or cost <= 0.0:
             self.energy = min(self.capacity, self.energy - cost)
@@ -125,3 +148,19 @@ def with_damping_ratio_at_least(gains: ImpedanceGains, ratio: float) -> Impedanc
     if not (raise_by > 0.0).any():
         return gains
     return ImpedanceGains.valid_by_construction(gains.stiffness, gains.damping + np.diag(raise_by), gains.inertia)
+
+
+def scaled_into_range(torque: np.ndarray, base: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``base + s (torque - base)`` with the largest ``s`` in [0, 1] that keeps every joint in ``[low, high]``, N·m,
+    shape (n,): the servo portion scaled back as a whole, so the commanded acceleration keeps its direction (a
+    per-joint clip turns it, and can feed energy into the loop). ``base`` is the model portion (gravity, Coriolis,
+    friction); where it lies outside the range itself, the per-joint clip of ``torque``."""
+    if (base < low).any() or (base > high).any():
+        return np.minimum(np.maximum(torque, low), high)
+    servo = torque - base
+    room = np.full(servo.shape, np.inf)
+    up, down = servo > 0.0, servo < 0.0
+    room[up] = (high[up] - base[up]) / servo[up]
+    room[down] = (low[down] - base[down]) / servo[down]
+    scale = min(1.0, float(room.min()))
+    return np.minimum(np.maximum(base + scale * servo, low), high)  # the clip only mops up rounding at the limit

@@ -29,7 +29,13 @@ from ..control import (
     pose_error,
 )
 from ..control.law import check_cartesian_shapes
-from ..control.passivity import DEBT_DAMPING_RATIO, EnergyTank, impedance_energy, with_damping_ratio_at_least
+from ..control.passivity import (
+    DEBT_DAMPING_RATIO,
+    EnergyTank,
+    impedance_energy,
+    scaled_into_range,
+    with_damping_ratio_at_least,
+)
 from ..control.so3 import cross3, so3_exp, so3_log
 from ..control.stability import DEFAULT_INERTIA_FLOOR, apply_inertia_floor
 from ..control.trajectory import CartesianSegment, JointSegment
@@ -271,8 +277,10 @@ class ImpedanceArm:
 
         The gains in force may differ from ``gains``: M* is raised to the inertia floor,
         the energy tank (``passivity="tank"``) scales back changes it cannot pay for, and while it is in debt
-        (the loop gained energy no gain change paid for, e.g. under torque saturation) the damping ratio is raised
-        to at least :data:`~impedance_gym.control.passivity.DEBT_DAMPING_RATIO`; the floor holds after the tank.
+        (the loop gained energy no gain change paid for, e.g. under torque saturation) after any gain change was
+        asked of it, the damping ratio is raised to at least
+        :data:`~impedance_gym.control.passivity.DEBT_DAMPING_RATIO` and saturated torques are scaled as a whole
+        (:func:`~impedance_gym.control.passivity.scaled_into_range`); the floor holds after the tank.
 
         Args:
             goal: joint space, q* at the segment's end, shape (n,), rad; Cartesian,
@@ -399,7 +407,8 @@ class ImpedanceArm:
 
     def _admitted_gains(self, gains: ImpedanceGains, start: CartesianTarget | JointTarget) -> ImpedanceGains:
         """``gains`` raised to the inertia floor, then limited by the energy tank (each when enabled); a change the
-        tank scales back is raised to the floor again (charged to the tank), and in debt B* is raised."""
+        tank scales back is raised to the floor again (charged to the tank), and in debt (once a change was asked) B* is
+        raised."""
         if self._floor_ratio() is None and self.tank is None:
             return gains
         q, qd = self.data.qpos[self.qpos_ids], self.data.qvel[self.dof_ids]
@@ -419,7 +428,7 @@ class ImpedanceArm:
                     cost = impedance_energy(floored, error, error_rate) - impedance_energy(admitted, error, error_rate)
                     self.tank.book(-cost)
                 gains = floored
-            if self.tank.in_debt:  # damping costs no stored energy and takes it out
+            if self.tank.answers_for_debt:  # damping costs no stored energy and takes it out
                 gains = with_damping_ratio_at_least(gains, DEBT_DAMPING_RATIO)
             self._observed = (impedance_energy(gains, error, error_rate), error)
         return gains
@@ -610,6 +619,10 @@ class ImpedanceArm:
             self.tau_cmd = tau
             self.tau_applied = np.minimum(np.maximum(tau, self.torque_low), self.torque_high)  # np.clip, cheaper
             clipped = bool((self.tau_applied != tau).any())
+        if clipped and self.tank is not None and self.tank.answers_for_debt and not self.unstable:
+            # a per-joint clip turns the commanded wrench and can feed the loop; scaling keeps its direction
+            base = terms.bias + terms.friction
+            self.tau_applied = scaled_into_range(self.tau_cmd, base, self.torque_low, self.torque_high)
         self.clipped_steps += clipped
         return self.tau_applied
 

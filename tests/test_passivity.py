@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import impedance_gym  # noqa: F401
 from impedance_gym.control import ImpedanceGains
-from impedance_gym.control.passivity import EnergyTank, impedance_energy, with_damping_ratio_at_least
+from impedance_gym.control.passivity import EnergyTank, impedance_energy, scaled_into_range, with_damping_ratio_at_least
 
 CAPACITY = 0.5  # J
 POLICY_PERIOD, DT = 0.05, 0.002
@@ -138,3 +138,47 @@ def test_raising_the_damping_ratio_keeps_k_and_m_and_costs_the_tank_nothing():
     error, rate = np.array([0.1, -0.2]), np.array([0.3, 0.1])
     assert impedance_energy(raised, error, rate) == impedance_energy(gains, error, rate)
     assert with_damping_ratio_at_least(raised, 1.0) is raised
+
+
+def test_scaled_into_range_keeps_the_servo_direction_and_meets_one_limit():
+    low, high = np.full(3, -10.0), np.full(3, 10.0)
+    base = np.array([2.0, -1.0, 0.0])
+    torque = np.array([32.0, -7.0, 15.0])  # servo (30, -6, 15): the first joint limits s to 8 / 30
+    scaled = scaled_into_range(torque, base, low, high)
+    np.testing.assert_allclose(scaled, base + (8.0 / 30.0) * (torque - base), rtol=0, atol=1e-12)
+    assert scaled[0] == pytest.approx(10.0, abs=1e-12) and (np.abs(scaled) <= 10.0).all()
+    clipped = np.clip(torque, low, high)  # a per-joint clip turns the servo torque
+    assert abs(np.cross(clipped - base, torque - base)).max() > 1.0
+    np.testing.assert_allclose(np.cross(scaled - base, torque - base), 0.0, atol=1e-9)
+    inside = np.array([3.0, -4.0, 9.0])
+    np.testing.assert_array_equal(scaled_into_range(inside, base, low, high), inside)  # nothing to scale
+    outside_base = np.array([12.0, 0.0, 0.0])  # the model portion alone does not fit: the plain clip
+    np.testing.assert_array_equal(scaled_into_range(torque, outside_base, low, high), clipped)
+
+
+def test_a_tank_asked_for_no_change_leaves_a_saturating_constant_gain_loop_bit_for_bit():
+    # The control: constant K* = 500 N/m, zeta 0.05, a 20 N push; M* = 2 kg against Lambda 20-60 kg clips
+    # the torques, which puts the tank's books in debt. No gain change caused that, so the tank must not act.
+    kwargs = {
+        "gains": "variable_k",
+        "ext_force_source": "ideal",
+        "fixed_gains": {"K": [500.0] * 3 + [50.0] * 3, "damping_ratio": 0.05},
+    }
+    runs = {}
+    for passivity in ("none", "tank"):
+        env = gym.make("impedance_gym/Reach-v0", passivity=passivity, **kwargs)
+        base = env.unwrapped
+        obs, _ = env.reset(seed=1)
+        action = base.layout.encode(K=[500.0] * 3 + [50.0] * 3)
+        record = [obs]
+        for step in range(60):
+            base.set_external_wrench(np.r_[20.0, 0.0, 0.0, 0.0, 0.0, 0.0] if step < 10 else None)
+            obs, _, _, _, info = env.step(action)
+            record += [obs, info["K"], info["B"], info["M"], base.arm.tau_cmd.copy(), base.arm.tau_applied.copy()]
+        runs[passivity] = (record, base.arm)
+        env.close()
+    tank = runs["tank"][1].tank
+    assert tank.largest_debt > 0.0 and not tank.asked_to_change  # saturation drove it into debt; no change did
+    assert runs["tank"][1].clipped_steps > 0
+    for plain, guarded in zip(runs["none"][0], runs["tank"][0], strict=True):
+        np.testing.assert_array_equal(plain, guarded)
