@@ -20,8 +20,8 @@ simulated arm it also carries what the design does not: torque saturation, the
 zero-order hold, the one-step-old force feedback, the virtual trajectory's
 discontinuities. Any of those that *adds* energy drains the tank, and can drive
 it below zero (a debt): while in debt no costly gain change is admitted, and, once
-any gain change was asked for, the arm raises its damping and scales saturated
-torques as a whole (``ImpedanceArm``) until the loop has paid the debt back. A tank
+any gain change was asked for, the arm raises its damping and saturates its
+torques passively (``ImpedanceArm``) until the loop has paid the debt back. A tank
 never asked to change the gains is transparent.
 Hence, with ``W`` the port's work and ``T`` the tank's energy,
 
@@ -92,10 +92,10 @@ class EnergyTank:
 
     @property
     def answers_for_debt(self) -> bool:
-        """True while in debt once any gain change was asked of the tank: the arm then raises its damping and scales
-        saturated torques instead of clipping them. A tank never asked to change the gains is transparent, so a
-        constant-gain loop runs bit for bit as without it (a debt it runs up is the actuator's saturation, which no
-        gain change caused; it is still booked and reported in :attr:`largest_debt`)."""
+        """True while in debt once any gain change was asked of the tank: the arm then raises its damping and
+        saturates its torques passively (:func:`passive_saturation`). A tank never asked to change the gains is
+        transparent, so a constant-gain loop runs bit for bit as without it (a debt it runs up is the actuator's
+        saturation, which no gain change caused; it is still booked and reported in :attr:`largest_debt`)."""
         return self.energy < 0.0 and self.asked_to_change
 
     @staticmethod
@@ -150,17 +150,28 @@ def with_damping_ratio_at_least(gains: ImpedanceGains, ratio: float) -> Impedanc
     return ImpedanceGains.valid_by_construction(gains.stiffness, gains.damping + np.diag(raise_by), gains.inertia)
 
 
-def scaled_into_range(torque: np.ndarray, base: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """``base + s (torque - base)`` with the largest ``s`` in [0, 1] that keeps every joint in ``[low, high]``, N·m,
-    shape (n,): the servo portion scaled back as a whole, so the commanded acceleration keeps its direction (a
-    per-joint clip turns it, and can feed energy into the loop). ``base`` is the model portion (gravity, Coriolis,
-    friction); where it lies outside the range itself, the per-joint clip of ``torque``."""
-    if (base < low).any() or (base > high).any():
-        return np.minimum(np.maximum(torque, low), high)
-    servo = torque - base
-    room = np.full(servo.shape, np.inf)
-    up, down = servo > 0.0, servo < 0.0
-    room[up] = (high[up] - base[up]) / servo[up]
-    room[down] = (low[down] - base[down]) / servo[down]
-    scale = min(1.0, float(room.min()))
-    return np.minimum(np.maximum(base + scale * servo, low), high)  # the clip only mops up rounding at the limit
+def passive_saturation(torque: np.ndarray, low: np.ndarray, high: np.ndarray, power: np.ndarray) -> np.ndarray:
+    """The torque in ``[low, high]`` nearest ``torque`` (N·m, shape (n,)) whose difference from it feeds the
+    designed loop no power: ``power · (tau - torque) <= 0``, with ``power`` (shape (n,), W per N·m) the loop's
+    energy rate per unit of torque error. It is ``clip(torque - mu power)`` for the smallest ``mu >= 0`` that
+    meets the bound (found by bisection; the box's most dissipative corner if none does)."""
+    clipped = np.minimum(np.maximum(torque, low), high)
+    if float(power @ (clipped - torque)) <= 0.0:
+        return clipped
+    scale = float(np.max(high - low)) / max(float(np.max(np.abs(power))), 1e-300)
+    lo_mu, hi_mu = 0.0, scale
+    for _ in range(60):
+        candidate = np.minimum(np.maximum(torque - hi_mu * power, low), high)
+        if float(power @ (candidate - torque)) <= 0.0:
+            break
+        hi_mu *= 2.0
+    else:
+        return candidate
+    for _ in range(50):
+        mid = 0.5 * (lo_mu + hi_mu)
+        candidate = np.minimum(np.maximum(torque - mid * power, low), high)
+        if float(power @ (candidate - torque)) <= 0.0:
+            hi_mu = mid
+        else:
+            lo_mu = mid
+    return np.minimum(np.maximum(torque - hi_mu * power, low), high)

@@ -33,7 +33,7 @@ from ..control.passivity import (
     DEBT_DAMPING_RATIO,
     EnergyTank,
     impedance_energy,
-    scaled_into_range,
+    passive_saturation,
     with_damping_ratio_at_least,
 )
 from ..control.so3 import cross3, so3_exp, so3_log
@@ -279,8 +279,8 @@ class ImpedanceArm:
         the energy tank (``passivity="tank"``) scales back changes it cannot pay for, and while it is in debt
         (the loop gained energy no gain change paid for, e.g. under torque saturation) after any gain change was
         asked of it, the damping ratio is raised to at least
-        :data:`~impedance_gym.control.passivity.DEBT_DAMPING_RATIO` and saturated torques are scaled as a whole
-        (:func:`~impedance_gym.control.passivity.scaled_into_range`); the floor holds after the tank.
+        :data:`~impedance_gym.control.passivity.DEBT_DAMPING_RATIO` and saturated torques feed the designed loop
+        no energy (:func:`~impedance_gym.control.passivity.passive_saturation`); the floor holds after the tank.
 
         Args:
             goal: joint space, q* at the segment's end, shape (n,), rad; Cartesian,
@@ -620,9 +620,15 @@ class ImpedanceArm:
             self.tau_applied = np.minimum(np.maximum(tau, self.torque_low), self.torque_high)  # np.clip, cheaper
             clipped = bool((self.tau_applied != tau).any())
         if clipped and self.tank is not None and self.tank.answers_for_debt and not self.unstable:
-            # a per-joint clip turns the commanded wrench and can feed the loop; scaling keeps its direction
-            base = terms.bias + terms.friction
-            self.tau_applied = scaled_into_range(self.tau_cmd, base, self.torque_low, self.torque_high)
+            # a per-joint clip can feed the designed loop (measured: the dominant unbooked path); take the nearest
+            # torque in range whose difference from the command feeds it no power
+            target, inertia = self.target, self.gains.inertia
+            if self._cartesian:
+                moment = kinematics.jacobian.T @ (inertia @ (target.twist - kinematics.jacobian @ qd))
+            else:
+                moment = inertia @ (target.velocity - qd)
+            power = -np.linalg.solve(terms.mass_matrix, moment)  # d(dV/dt) / d(tau), since e'' moves by -J M^-1 dtau
+            self.tau_applied = passive_saturation(self.tau_cmd, self.torque_low, self.torque_high, power)
         self.clipped_steps += clipped
         return self.tau_applied
 

@@ -14,7 +14,12 @@ from hypothesis import strategies as st
 
 import impedance_gym  # noqa: F401
 from impedance_gym.control import ImpedanceGains
-from impedance_gym.control.passivity import EnergyTank, impedance_energy, scaled_into_range, with_damping_ratio_at_least
+from impedance_gym.control.passivity import (
+    EnergyTank,
+    impedance_energy,
+    passive_saturation,
+    with_damping_ratio_at_least,
+)
 
 CAPACITY = 0.5  # J
 POLICY_PERIOD, DT = 0.05, 0.002
@@ -140,20 +145,28 @@ def test_raising_the_damping_ratio_keeps_k_and_m_and_costs_the_tank_nothing():
     assert with_damping_ratio_at_least(raised, 1.0) is raised
 
 
-def test_scaled_into_range_keeps_the_servo_direction_and_meets_one_limit():
+def test_passive_saturation_is_the_nearest_torque_in_range_that_feeds_the_loop_no_power():
     low, high = np.full(3, -10.0), np.full(3, 10.0)
-    base = np.array([2.0, -1.0, 0.0])
-    torque = np.array([32.0, -7.0, 15.0])  # servo (30, -6, 15): the first joint limits s to 8 / 30
-    scaled = scaled_into_range(torque, base, low, high)
-    np.testing.assert_allclose(scaled, base + (8.0 / 30.0) * (torque - base), rtol=0, atol=1e-12)
-    assert scaled[0] == pytest.approx(10.0, abs=1e-12) and (np.abs(scaled) <= 10.0).all()
-    clipped = np.clip(torque, low, high)  # a per-joint clip turns the servo torque
-    assert abs(np.cross(clipped - base, torque - base)).max() > 1.0
-    np.testing.assert_allclose(np.cross(scaled - base, torque - base), 0.0, atol=1e-9)
+    torque = np.array([32.0, -7.0, 15.0])
+    clipped = np.clip(torque, low, high)  # differs from the command by (-22, 0, -5)
+    dissipating = np.array([1.0, 0.5, -0.2])  # the clip's power 1 * -22 + 0.2 * 5 < 0: the clip is passive
+    np.testing.assert_array_equal(passive_saturation(torque, low, high, dissipating), clipped)
+    feeding = np.array([-0.4, 1.0, 0.5])  # the clip's power 8.8 - 2.5 > 0: it would feed the loop
+    saturated = passive_saturation(torque, low, high, feeding)
+    assert (saturated >= low).all() and (saturated <= high).all()
+    assert feeding @ (saturated - torque) <= 1e-9
+    # optimality (KKT of the convex problem min |tau - torque|^2 over the box and the half-space): tau is
+    # clip(torque - mu feeding) for one mu >= 0, with the half-space's bound active
+    free = (saturated > low + 1e-9) & (saturated < high - 1e-9) & (feeding != 0.0)
+    assert free.any()
+    mu = float(np.mean((torque[free] - saturated[free]) / feeding[free]))
+    assert mu > 0.0
+    np.testing.assert_allclose(saturated, np.clip(torque - mu * feeding, low, high), atol=1e-9)
+    assert abs(feeding @ (saturated - torque)) <= 1e-9
     inside = np.array([3.0, -4.0, 9.0])
-    np.testing.assert_array_equal(scaled_into_range(inside, base, low, high), inside)  # nothing to scale
-    outside_base = np.array([12.0, 0.0, 0.0])  # the model portion alone does not fit: the plain clip
-    np.testing.assert_array_equal(scaled_into_range(torque, outside_base, low, high), clipped)
+    np.testing.assert_array_equal(passive_saturation(inside, low, high, feeding), inside)  # nothing to saturate
+    hopeless = np.array([-1.0, 0.0, 0.5])  # no torque in range feeds no power: the most dissipative one
+    np.testing.assert_array_equal(passive_saturation(torque, low, high, hopeless), [10.0, -7.0, -10.0])
 
 
 def test_a_tank_asked_for_no_change_leaves_a_saturating_constant_gain_loop_bit_for_bit():

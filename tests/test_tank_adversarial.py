@@ -35,6 +35,21 @@ def test_the_issues_pumping_schedule_stays_within_the_bound():
     assert excess_over_tolerance(result) <= 0.0
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "kwargs",
+    [{}, {"max_spring_wrench": None}, {"fixed_gains": {"K": [500.0] * 3 + [50.0] * 3, "damping_ratio": 1.0}}],
+    ids=["default-max-spring-wrench", "no-spring-wrench-bound", "zeta-1"],
+)
+def test_the_issues_pumping_rows_stay_within_the_bound_over_10_s(kwargs):
+    # The issue's table, 200 steps: at 77f6e7d the row without the spring-wrench bound exceeded it by 100 J
+    # (torque saturation feeding the loop while the tank was in debt), the default row by 0.2 J.
+    result = rollout(schedule=pumping(), passivity="tank", steps=200, **kwargs)
+    assert not result.diverged
+    assert excess_over_tolerance(result) <= 0.0
+    assert excess_over_tolerance(result, debt_counts=True) <= 0.0  # and the tank's books balance
+
+
 def test_a_scaled_back_change_never_leaves_m_below_the_inertia_floor():
     # PegInHole-v0 has the 0.6 floor; on 737b34c the tank's lam scaling took M* below it (rho up to 5.4 here).
     env = gym.make("impedance_gym/PegInHole-v0", passivity="tank", **ISSUE_KWARGS)
