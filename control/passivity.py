@@ -19,8 +19,10 @@ gains in force. For the designed loop that is the damper's dissipation; on the
 simulated arm it also carries what the design does not: torque saturation, the
 zero-order hold, the one-step-old force feedback, the virtual trajectory's
 discontinuities. Any of those that *adds* energy drains the tank, and can drive
-it below zero (a debt): while in debt no costly gain change is admitted, and the
-arm raises its damping (``ImpedanceArm``) until the loop has paid it back.
+it below zero (a debt): while in debt no costly gain change is admitted, and, once
+any gain change was asked for, the arm raises its damping and saturates its
+torques passively (``ImpedanceArm``) until the loop has paid the debt back. A tank
+never asked to change the gains is transparent.
 Hence, with ``W`` the port's work and ``T`` the tank's energy,
 
     V(t) + T(t) <= V(0) + T(0) + W(t)      at all times,
@@ -42,6 +44,10 @@ def impedance_energy(gains: ImpedanceGains, error: np.ndarray, error_rate: np.nd
     return 0.5 * float(error_rate @ gains.inertia @ error_rate + error @ gains.stiffness @ error)
 
 
+CHANGE_RTOL = 1e-9
+"""Gains within this relative difference of those in force are no change (the action decode's rounding)."""
+
+
 class EnergyTank:
     """The tank's state and its operations; one per controlled arm.
 
@@ -61,9 +67,11 @@ class EnergyTank:
         self.reset()
 
     def reset(self) -> None:
-        """Back to the initial energy, no debt."""
+        """Back to the initial energy, no debt, no change asked for."""
         self.energy = self.initial
         self.largest_debt = 0.0
+        self.asked_to_change = False
+        self._first_admission = True
 
     @property
     def in_debt(self) -> bool:
@@ -82,6 +90,14 @@ class EnergyTank:
         if self.energy < -self.largest_debt:
             self.largest_debt = -self.energy
 
+    @property
+    def answers_for_debt(self) -> bool:
+        """True while in debt once any gain change was asked of the tank: the arm then raises its damping and
+        saturates its torques passively (:func:`passive_saturation`). A tank never asked to change the gains is
+        transparent, so a constant-gain loop runs bit for bit as without it (a debt it runs up is the actuator's
+        saturation, which no gain change caused; it is still booked and reported in :attr:`largest_debt`)."""
+        return self.energy < 0.0 and self.asked_to_change
+
     @staticmethod
     def dissipated_power(gains: ImpedanceGains, error_rate: np.ndarray) -> float:
         """``ėᵀ B* ė``, W: what the damper takes out of the designed loop."""
@@ -97,6 +113,13 @@ class EnergyTank:
         returns energy is always admitted (it pays back a debt first); in debt, no
         change that costs energy is.
         """
+        if self._first_admission:  # the loop's own gains replace the arm's reset gains: not a change of the loop
+            self._first_admission = False
+        elif not self.asked_to_change:
+            self.asked_to_change = not all(
+                np.allclose(a, b, rtol=CHANGE_RTOL, atol=0.0)
+                for a, b in ((new.stiffness, old.stiffness), (new.damping, old.damping), (new.inertia, old.inertia))
+            )
         cost = impedance_energy(new, error, error_rate) - impedance_energy(old, error, error_rate)
         if cost <= self.energy or cost <= 0.0:
             self.energy = min(self.capacity, self.energy - cost)
@@ -125,3 +148,30 @@ def with_damping_ratio_at_least(gains: ImpedanceGains, ratio: float) -> Impedanc
     if not (raise_by > 0.0).any():
         return gains
     return ImpedanceGains.valid_by_construction(gains.stiffness, gains.damping + np.diag(raise_by), gains.inertia)
+
+
+def passive_saturation(torque: np.ndarray, low: np.ndarray, high: np.ndarray, power: np.ndarray) -> np.ndarray:
+    """The torque in ``[low, high]`` nearest ``torque`` (N·m, shape (n,)) whose difference from it feeds the
+    designed loop no power: ``power · (tau - torque) <= 0``, with ``power`` (shape (n,), W per N·m) the loop's
+    energy rate per unit of torque error. It is ``clip(torque - mu power)`` for the smallest ``mu >= 0`` that
+    meets the bound (found by bisection; the box's most dissipative corner if none does)."""
+    clipped = np.minimum(np.maximum(torque, low), high)
+    if float(power @ (clipped - torque)) <= 0.0:
+        return clipped
+    scale = float(np.max(high - low)) / max(float(np.max(np.abs(power))), 1e-300)
+    lo_mu, hi_mu = 0.0, scale
+    for _ in range(60):
+        candidate = np.minimum(np.maximum(torque - hi_mu * power, low), high)
+        if float(power @ (candidate - torque)) <= 0.0:
+            break
+        hi_mu *= 2.0
+    else:
+        return candidate
+    for _ in range(50):
+        mid = 0.5 * (lo_mu + hi_mu)
+        candidate = np.minimum(np.maximum(torque - mid * power, low), high)
+        if float(power @ (candidate - torque)) <= 0.0:
+            hi_mu = mid
+        else:
+            lo_mu = mid
+    return np.minimum(np.maximum(torque - hi_mu * power, low), high)

@@ -14,7 +14,12 @@ from hypothesis import strategies as st
 
 import impedance_gym  # noqa: F401
 from impedance_gym.control import ImpedanceGains
-from impedance_gym.control.passivity import EnergyTank, impedance_energy, with_damping_ratio_at_least
+from impedance_gym.control.passivity import (
+    EnergyTank,
+    impedance_energy,
+    passive_saturation,
+    with_damping_ratio_at_least,
+)
 
 CAPACITY = 0.5  # J
 POLICY_PERIOD, DT = 0.05, 0.002
@@ -138,3 +143,55 @@ def test_raising_the_damping_ratio_keeps_k_and_m_and_costs_the_tank_nothing():
     error, rate = np.array([0.1, -0.2]), np.array([0.3, 0.1])
     assert impedance_energy(raised, error, rate) == impedance_energy(gains, error, rate)
     assert with_damping_ratio_at_least(raised, 1.0) is raised
+
+
+def test_passive_saturation_is_the_nearest_torque_in_range_that_feeds_the_loop_no_power():
+    low, high = np.full(3, -10.0), np.full(3, 10.0)
+    torque = np.array([32.0, -7.0, 15.0])
+    clipped = np.clip(torque, low, high)  # differs from the command by (-22, 0, -5)
+    dissipating = np.array([1.0, 0.5, -0.2])  # the clip's power 1 * -22 + 0.2 * 5 < 0: the clip is passive
+    np.testing.assert_array_equal(passive_saturation(torque, low, high, dissipating), clipped)
+    feeding = np.array([-0.4, 1.0, 0.5])  # the clip's power 8.8 - 2.5 > 0: it would feed the loop
+    saturated = passive_saturation(torque, low, high, feeding)
+    assert (saturated >= low).all() and (saturated <= high).all()
+    assert feeding @ (saturated - torque) <= 1e-9
+    # optimality (KKT of the convex problem min |tau - torque|^2 over the box and the half-space): tau is
+    # clip(torque - mu feeding) for one mu >= 0, with the half-space's bound active
+    free = (saturated > low + 1e-9) & (saturated < high - 1e-9) & (feeding != 0.0)
+    assert free.any()
+    mu = float(np.mean((torque[free] - saturated[free]) / feeding[free]))
+    assert mu > 0.0
+    np.testing.assert_allclose(saturated, np.clip(torque - mu * feeding, low, high), atol=1e-9)
+    assert abs(feeding @ (saturated - torque)) <= 1e-9
+    inside = np.array([3.0, -4.0, 9.0])
+    np.testing.assert_array_equal(passive_saturation(inside, low, high, feeding), inside)  # nothing to saturate
+    hopeless = np.array([-1.0, 0.0, 0.5])  # no torque in range feeds no power: the most dissipative one
+    np.testing.assert_array_equal(passive_saturation(torque, low, high, hopeless), [10.0, -7.0, -10.0])
+
+
+def test_a_tank_asked_for_no_change_leaves_a_saturating_constant_gain_loop_bit_for_bit():
+    # The control: constant K* = 500 N/m, zeta 0.05, a 20 N push; M* = 2 kg against Lambda 20-60 kg clips
+    # the torques, which puts the tank's books in debt. No gain change caused that, so the tank must not act.
+    kwargs = {
+        "gains": "variable_k",
+        "ext_force_source": "ideal",
+        "fixed_gains": {"K": [500.0] * 3 + [50.0] * 3, "damping_ratio": 0.05},
+    }
+    runs = {}
+    for passivity in ("none", "tank"):
+        env = gym.make("impedance_gym/Reach-v0", passivity=passivity, **kwargs)
+        base = env.unwrapped
+        obs, _ = env.reset(seed=1)
+        action = base.layout.encode(K=[500.0] * 3 + [50.0] * 3)
+        record = [obs]
+        for step in range(60):
+            base.set_external_wrench(np.r_[20.0, 0.0, 0.0, 0.0, 0.0, 0.0] if step < 10 else None)
+            obs, _, _, _, info = env.step(action)
+            record += [obs, info["K"], info["B"], info["M"], base.arm.tau_cmd.copy(), base.arm.tau_applied.copy()]
+        runs[passivity] = (record, base.arm)
+        env.close()
+    tank = runs["tank"][1].tank
+    assert tank.largest_debt > 0.0 and not tank.asked_to_change  # saturation drove it into debt; no change did
+    assert runs["tank"][1].clipped_steps > 0
+    for plain, guarded in zip(runs["none"][0], runs["tank"][0], strict=True):
+        np.testing.assert_array_equal(plain, guarded)
