@@ -213,7 +213,8 @@ def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Call
 
     The env is run once here (``reset(seed=0)``, random actions from ``seed``) while every physics step's ``ctrl``
     is recorded; the loop then sets that ``ctrl`` and calls ``mj_step`` on a copy of the env's MjData from the
-    same reset state. ``mj_step`` is ``mj_step1`` + ``mj_step2`` with the Euler integrator the scenes use, so the
+    same reset state (and each physics step's ``xfrc_applied``, for the tasks that apply a force of their own).
+    ``mj_step`` is ``mj_step1`` + ``mj_step2`` with the Euler integrator the scenes use, so the
     replay follows the env's own states (no feedback is needed). The ``ctrl`` writes (one per physics step) are
     counted in the loop's time, which makes the share of raw slightly optimistic (about 1 %).
     """
@@ -223,10 +224,12 @@ def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Call
     model = base.model
     substeps = round(base.sim_env.control_timestep / base.sim_env.model_timestep)
     recorded: list[np.ndarray] = []
+    applied: list[np.ndarray] = []
     original = mujoco.mj_step2
 
     def recording_step2(m, d) -> None:
         recorded.append(d.ctrl.copy())
+        applied.append(d.xfrc_applied.copy())
         original(m, d)
 
     rng = np.random.default_rng(seed)
@@ -243,6 +246,9 @@ def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Call
     finally:
         mujoco.mj_step2 = original
     controls = np.array(recorded)
+    # A task that applies a force of its own at every physics step (Polish-v0's spindle, FeederInsert-v0's tool
+    # vibration) writes xfrc_applied: replayed too, or the raw loop would not follow the env's trajectory.
+    forces = np.array(applied) if any(row.any() for row in applied) else None
     physics = mujoco.MjData(model)
     position = [0]
 
@@ -253,9 +259,16 @@ def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Call
 
     def step() -> None:
         ctrl, i = physics.ctrl, position[0]
-        for row in controls[i : i + substeps]:
-            ctrl[:] = row
-            mujoco.mj_step(model, physics)
+        if forces is None:
+            for row in controls[i : i + substeps]:
+                ctrl[:] = row
+                mujoco.mj_step(model, physics)
+        else:
+            xfrc = physics.xfrc_applied
+            for row, force in zip(controls[i : i + substeps], forces[i : i + substeps], strict=True):
+                ctrl[:] = row
+                xfrc[:] = force
+                mujoco.mj_step(model, physics)
         position[0] = i + substeps if i + substeps < len(controls) else 0
 
     return step, reset

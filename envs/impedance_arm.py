@@ -456,21 +456,30 @@ class ImpedanceArm:
         """Apply a world-frame wrench that changes at every physics step: ``profile(t)`` (t the simulation time, s)
         gives the [force (N); torque (N·m)] (6,) the next physics step applies at the end effector, beyond the
         wrist sensor (as :meth:`set_external_wrench`); None clears it. The profile is not validated per step:
-        it must return finite (6,) arrays. While set, the law runs on its Python path (as with any applied
-        wrench). A wrench of :meth:`set_external_wrench` adds to it; :meth:`reset` clears both."""
+        it must return finite (6,) arrays. It is called once per physics step, after ``mj_step1``, before the law
+        (it may read the arm's ``substep``, ``segment`` and the ``external_wrench`` of the last physics step). A
+        wrench of :meth:`set_external_wrench` adds to it; :meth:`reset` clears both."""
         self._wrench_profile = profile
         self.data.xfrc_applied[self.tool_body_id] = 0.0
         self._apply_external_wrench()
 
     def _apply_external_wrench(self) -> None:
+        self._next_external_wrench()
+        if self.external_wrench is not None:
+            self._write_external_wrench()
+
+    def _next_external_wrench(self) -> None:
+        """``external_wrench`` for this physics step: the profile's at the data's time (it sees the last one's),
+        plus the user's; None if neither is set."""
         profile, user = self._wrench_profile, self.user_wrench
         if profile is None:
             self.external_wrench = user
         else:
             wrench = profile(float(self.data.time))
             self.external_wrench = wrench if user is None else wrench + user
-        if self.external_wrench is None:
-            return
+
+    def _write_external_wrench(self) -> None:
+        """``external_wrench`` into ``xfrc_applied`` of the tool body (the compiled step writes the same)."""
         d, body = self.data, self.tool_body_id
         force, torque = self.external_wrench[:3], self.external_wrench[3:]
         # xfrc_applied acts at the body's centre of mass: move the torque there.
@@ -525,30 +534,40 @@ class ImpedanceArm:
         self.tau_cmd, self.tau_applied = tau, clipped_tau
         return clipped
 
-    def run_physics_steps(self, count: int) -> None:
+    def run_physics_steps(self, count: int, callback: Callable[[], None] | None = None) -> None:
         """``count`` physics steps of the lite loop (:func:`~impedance_gym.envs.robosuite_adapter.policy_step`):
         ``mj_step1``, :meth:`compute_torque` into the arm's actuators' ``ctrl``, ``mj_step2``, each.
 
         After a policy step's first physics step, with the compiled step in use, the loop runs in
         :meth:`_CompiledStep.run` (one compiled call per physics step, no Python around it); a physics step it
-        cannot take (a failed factorisation, a non-finite torque) and the rest run here.
+        cannot take (a failed factorisation, a non-finite torque) and the rest run here. With a wrench profile
+        (Python, called at each physics step) or a ``callback`` (a scene's per-physics-step work, called after
+        the torque is written to ``ctrl``, before ``mj_step2``, as robosuite's ``_pre_action`` would), each physics
+        step runs :meth:`compute_torque` here, which takes the compiled step all the same.
         """
         m, d = self.model, self.data
         step1, step2, ctrl, index = mujoco.mj_step1, mujoco.mj_step2, d.ctrl, self._actuator_index
         compiled = self._compiled
         if (
-            compiled is not None and compiled.verified and self.substep and self.external_wrench is None
-            and self.tank is None
+            compiled is not None and compiled.verified and self.substep and self._wrench_profile is None
+            and self.tank is None and callback is None
         ):  # fmt: skip
             done, pending = compiled.run(self, count)
-            if pending:  # mj_step1 of the next physics step has run
-                ctrl[index] = self.compute_torque()
+            if pending:  # mj_step1 of the next physics step has run (and the constant wrench is written)
+                ctrl[index] = self._physics_step_torque()
                 step2(m, d)
                 done += 1
             count -= done
+        if callback is None:
+            for _ in range(count):
+                step1(m, d)
+                ctrl[index] = self.compute_torque()
+                step2(m, d)
+            return
         for _ in range(count):
             step1(m, d)
             ctrl[index] = self.compute_torque()
+            callback()
             step2(m, d)
 
     def compute_torque(self) -> np.ndarray:
@@ -560,13 +579,19 @@ class ImpedanceArm:
         law runs as its compiled copy (:mod:`~impedance_gym.envs.law_kernel`), which defers to the
         reference law wherever that handles a special case.
         """
+        if self.external_wrench is not None:  # set (a profile or the user's): this physics step's
+            self._next_external_wrench()
+        return self._physics_step_torque()
+
+    def _physics_step_torque(self) -> np.ndarray:
+        """:meth:`compute_torque` once this physics step's ``external_wrench`` is known (it is written here)."""
         compiled = self._compiled
-        if compiled is not None and self.substep and self.external_wrench is None and self.tank is None:
+        if compiled is not None and self.substep and self.tank is None:
             tau = compiled.step(self)
             if tau is not None:
                 return tau
         if self.external_wrench is not None:
-            self._apply_external_wrench()
+            self._write_external_wrench()
         if self.substep:  # cfrc_ext holds the last physics step's forces: at substep 0, the previous segment's
             self.record_contact_force()
         q = self._qpos[self._qpos_index]
@@ -617,7 +642,9 @@ class ImpedanceArm:
 class _CompiledStep:
     """The Python path of :meth:`ImpedanceArm.compute_torque` after a policy step's first physics step, as one
     compiled call (:func:`~impedance_gym.envs.law_kernel.physics_step`): Cartesian space, the exact
-    ``mujoco`` model, F/T feedback without imperfections or none, no applied wrench, no energy tank.
+    ``mujoco`` model (or pinocchio's, computed in Python), F/T feedback without imperfections or none, any applied
+    wrench (the profile is evaluated in Python, the wrench written and accounted for in the compiled step), no
+    energy tank.
 
     Its first step is checked against the Python path at the same state, bit for bit; on any difference (another
     numpy build's BLAS, say) it turns itself off and the Python path runs on. A step whose factorisation fails or
@@ -631,6 +658,7 @@ class _CompiledStep:
         dims = np.zeros(law_kernel.DIM_SIZE, dtype=np.int64)
         dims[: law_kernel.DIM_SITE] = (m.nq, m.nv, m.nM, m.nbody, m.nsite, m.nsensordata)
         dims[law_kernel.DIM_SITE], dims[law_kernel.DIM_SITE_BODY] = site, m.site_bodyid[site]
+        dims[law_kernel.DIM_TOOL_BODY] = arm.tool_body_id
         consts = np.zeros(law_kernel.consts_size(arm.n))
         n = arm.n
         consts[:n], consts[n : 2 * n] = arm.torque_low, arm.torque_high
@@ -650,15 +678,16 @@ class _CompiledStep:
             dims[law_kernel.DIM_FEEDBACK] = law_kernel.FEEDBACK_NONE
         consts[3 * n : 4 * n] = arm.dynamics._friction_velocity
         buffers = (d.qpos, d.qvel, d.qM, d.qfrc_bias, d.qfrc_passive, d.site_xpos, d.site_xmat, d.sensordata,
-                   d.cfrc_ext, d.xmat, d.xpos)  # fmt: skip
+                   d.cfrc_ext, d.xmat, d.xpos, d.xipos, d.xfrc_applied)  # fmt: skip
         self._buffers = buffers  # the views stay alive with their addresses
         pointers = [m._address, d._address] + [b.ctypes.data for b in buffers]
         tools = np.asarray(arm.tool_body_ids, dtype=np.int64)
         self.layout = np.concatenate(
             (functions, pointers, dims, [n, len(tools)], arm.qpos_ids, arm.dof_ids, tools)
         ).astype(np.int64)
-        self.values = np.concatenate((consts, np.zeros(law_kernel.params_size(n))))
-        self.params = self.values[len(consts) :]
+        self.values = np.concatenate((consts, np.zeros(law_kernel.params_size(n) + law_kernel.APPLIED_SIZE)))
+        self.params = self.values[len(consts) : len(consts) + law_kernel.params_size(n)]
+        self.applied = self.values[len(consts) + law_kernel.params_size(n) :]  # flag, wrench
         self.work = np.empty(m.nv * m.nv + 12 * m.nv)
         self.contact = np.zeros(3)
         self._packed: tuple = (None, None, None)
@@ -708,13 +737,22 @@ class _CompiledStep:
         p[164 + 2 * n : 164 + 3 * n] = posture.damping
         self._packed = (segment, gains, posture)
 
+    def _set_applied(self, wrench: np.ndarray | None) -> None:
+        applied = self.applied
+        if wrench is None:
+            applied[0] = 0.0
+        else:
+            applied[0], applied[1:] = 1.0, wrench
+
     def step(self, arm: ImpedanceArm) -> np.ndarray | None:
-        """One physics step (substep > 0); None if the Python path must run it (nothing changed then)."""
+        """One physics step (substep > 0) once its ``external_wrench`` is known; None if the Python path must run
+        it (nothing changed then but the applied wrench, which the Python path writes again, the same)."""
         packed = self._packed
         if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
             self._pack(arm)
         if not self.verified:
             return self._verify(arm)
+        self._set_applied(arm.external_wrench)
         n = arm.n
         contact = self.contact
         contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
@@ -733,15 +771,17 @@ class _CompiledStep:
 
     def run(self, arm: ImpedanceArm, count: int) -> tuple[int, bool]:
         """Up to ``count`` physics steps (``mj_step1``, the compiled step into the arm's ``ctrl``, ``mj_step2``),
-        the arm's state brought up to date at the end. Returns ``(done, pending)``: the physics steps taken,
+        the arm's state brought up to date at the end; not with a wrench profile (see
+        :meth:`ImpedanceArm.run_physics_steps`). Returns ``(done, pending)``: the physics steps taken,
         and whether ``mj_step1`` of one more has run whose torque the Python path must compute (its compiled step
-        failed: nothing of it was kept)."""
+        failed: nothing of it was kept but the constant applied wrench, which the Python path writes again)."""
         packed = self._packed
         if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
             self._pack(arm)
         m, d, n = arm.model, arm.data, arm.n
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         layout, values, work, contact = self.layout, self.values, self.work, self.contact
+        self._set_applied(arm.external_wrench)  # the user's, constant (no profile here)
         if self.external_model:
             call = self._call
 
@@ -786,14 +826,17 @@ class _CompiledStep:
             self.verified = False
             return None
         mine = [np.copy(getattr(arm, name)) for name in self._RESULT]
+        xfrc = arm.data.xfrc_applied[arm.tool_body_id]
+        mine_xfrc = xfrc.copy()  # what the compiled step wrote (an applied wrench), or what was there
         for name, value in zip(self._STATE, saved, strict=True):
             setattr(arm, name, value)
         compiled, arm._compiled = arm._compiled, None
         try:
-            arm.compute_torque()
+            arm._physics_step_torque()  # this physics step's wrench is known: the profile is not called again
         finally:
             arm._compiled = compiled
         same = all(np.array_equal(a, getattr(arm, b)) for a, b in zip(mine, self._RESULT, strict=True))
+        same = same and np.array_equal(mine_xfrc, xfrc)
         for name, value in zip(self._STATE, saved, strict=True):
             setattr(arm, name, value)
         if not same:

@@ -363,12 +363,16 @@ _MJOBJ_XBODY = 2
 # ``dims`` layout (int64): sizes of the MjData buffers read, then the ids.
 DIM_NQ, DIM_NV, DIM_NM, DIM_NBODY, DIM_NSITE, DIM_NSENSORDATA = range(6)
 DIM_SITE, DIM_SITE_BODY, DIM_FT_SITE, DIM_FT_BODY, DIM_FORCE_ADR, DIM_TORQUE_ADR, DIM_FEEDBACK = range(6, 13)
-DIM_SIZE = 13
+DIM_TOOL_BODY = 13  # the body an applied wrench acts on (ImpedanceArm.tool_body_id)
+DIM_SIZE = 14
 FEEDBACK_NONE, FEEDBACK_FT = 0, 1
 # ``pointers`` layout (int64): mjModel*, mjData*, then the MjData buffers.
 (PTR_MODEL, PTR_DATA, PTR_QPOS, PTR_QVEL, PTR_QM, PTR_QFRC_BIAS, PTR_QFRC_PASSIVE, PTR_SITE_XPOS, PTR_SITE_XMAT,
- PTR_SENSORDATA, PTR_CFRC_EXT, PTR_XMAT, PTR_XPOS) = range(13)  # fmt: skip
-PTR_SIZE = 13
+ PTR_SENSORDATA, PTR_CFRC_EXT, PTR_XMAT, PTR_XPOS, PTR_XIPOS, PTR_XFRC_APPLIED) = range(15)  # fmt: skip
+PTR_SIZE = 15
+APPLIED_SIZE = 7
+"""Length of the applied-wrench block after ``params`` in :func:`physics_step`'s ``values``: a flag (1.0: a wrench
+is applied this physics step), then the world-frame wrench [force (N); torque (N·m)] at the end-effector site."""
 
 
 def params_size(n: int) -> int:
@@ -384,7 +388,7 @@ def consts_size(n: int) -> int:
 @numba.njit(cache=True)
 def cartesian_physics_step(
     functions, pointers, dims, qpos_ids, dof_ids, tool_ids, consts, params, tanh_qd, elapsed, record, contact,
-    work, out,
+    work, out, applied,
 ):  # fmt: skip
     """One physics step of :class:`~impedance_gym.envs.impedance_arm.ImpedanceArm` in Cartesian space with the
     ``mujoco`` model portion and F/T (plain: no imperfections) or no feedback, as its Python path computes it.
@@ -397,6 +401,8 @@ def cartesian_physics_step(
         elapsed: s into the segment. record: fold the last physics step's contact force into ``contact``.
         contact: [peak, sum, count] of the segment's contact force, N (updated only when OK).
         work: scratch, at least ``nv * nv + 12 * nv`` floats. out: tau, clipped tau (n each), wrench (6).
+        applied: :data:`APPLIED_SIZE` values: the wrench this physics step applies (flag, wrench), written to
+            ``xfrc_applied`` first, as :meth:`ImpedanceArm._write_external_wrench` does.
 
     Returns:
         ``(status, clipped)`` as :func:`cartesian_torque`; with a status other than OK nothing is written that
@@ -412,6 +418,8 @@ def cartesian_physics_step(
     qfrc_passive = numba.carray(_as_float_pointer(pointers[PTR_QFRC_PASSIVE]), nv)
     site_xpos = numba.carray(_as_float_pointer(pointers[PTR_SITE_XPOS]), (nsite, 3))
     site_xmat = numba.carray(_as_float_pointer(pointers[PTR_SITE_XMAT]), (nsite, 9))
+    if applied[0] != 0.0:
+        _write_wrench(pointers, dims, applied)
     q, qd = np.empty(n), np.empty(n)
     for k in range(n):
         q[k] = qpos[qpos_ids[k]]
@@ -456,17 +464,36 @@ def cartesian_physics_step(
             rotation[i, j] = site_xmat[site, 3 * i + j]
     return _feedback_law_contact(
         functions, pointers, dims, tool_ids, consts, params, q, qd, mass, bias, friction, jacobian, jacobian_dot_qd,
-        position, rotation, elapsed, record, contact, out,
+        position, rotation, elapsed, record, contact, out, applied,
     )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def _write_wrench(pointers, dims, applied):
+    """:meth:`ImpedanceArm._write_external_wrench`: the wrench ``applied[1:7]`` into ``xfrc_applied`` of the tool
+    body, its torque moved from the end-effector site to the body's centre of mass (as ``cross3``)."""
+    nbody, nsite = dims[DIM_NBODY], dims[DIM_NSITE]
+    site_xpos = numba.carray(_as_float_pointer(pointers[PTR_SITE_XPOS]), (nsite, 3))
+    xipos = numba.carray(_as_float_pointer(pointers[PTR_XIPOS]), (nbody, 3))
+    xfrc = numba.carray(_as_float_pointer(pointers[PTR_XFRC_APPLIED]), (nbody, 6))
+    site, body = dims[DIM_SITE], dims[DIM_TOOL_BODY]
+    a0, a1 = site_xpos[site, 0] - xipos[body, 0], site_xpos[site, 1] - xipos[body, 1]
+    a2 = site_xpos[site, 2] - xipos[body, 2]
+    b0, b1, b2 = applied[1], applied[2], applied[3]
+    xfrc[body, 0], xfrc[body, 1], xfrc[body, 2] = b0, b1, b2
+    xfrc[body, 3] = applied[4] + (a1 * b2 - a2 * b1)
+    xfrc[body, 4] = applied[5] + (a2 * b0 - a0 * b2)
+    xfrc[body, 5] = applied[6] + (a0 * b1 - a1 * b0)
 
 
 @numba.njit(cache=True)
 def _feedback_law_contact(
     functions, pointers, dims, tool_ids, consts, params, q, qd, mass, bias, friction, jacobian, jacobian_dot_qd,
-    position, rotation, elapsed, record, contact, out,
+    position, rotation, elapsed, record, contact, out, applied,
 ):  # fmt: skip
     """The rest of :func:`cartesian_physics_step` once the model terms and kinematics are known: the feedback,
-    the law, the contact-force record."""
+    the law, the contact-force record (its mean of the contact alone: less an applied force, as
+    :meth:`ImpedanceArm.record_contact_force`)."""
     n = q.shape[0]
     nbody, nsite = dims[DIM_NBODY], dims[DIM_NSITE]
     m, d = pointers[PTR_MODEL], pointers[PTR_DATA]
@@ -520,6 +547,11 @@ def _feedback_law_contact(
                                                         total.ctypes.data, np.int64(1))))  # fmt: skip
     if force > contact[0] or force != force:  # NaN is kept: a diverged step must show
         contact[0] = force
+    if applied[0] != 0.0:  # cfrc_ext counts xfrc_applied too: the mean is of contacts alone
+        for i in range(3):
+            total[i] = total[i] - applied[1 + i]
+        force = math.sqrt(ccall_double(functions[DDOT], (np.int64(3), total.ctypes.data, np.int64(1),
+                                                            total.ctypes.data, np.int64(1))))  # fmt: skip
     contact[1] += force
     contact[2] += 1.0
     return status, clipped
@@ -539,8 +571,9 @@ def physics_step(layout, values, elapsed, contact, work, out):
     """:func:`cartesian_physics_step` with its inputs packed in two arrays (fewer arguments to unbox: this runs
     at every physics step), and ``tanh(qd / friction_velocity)`` through numpy's own tanh loop.
 
-    ``layout``: see :data:`LAYOUT_N`. ``values``: ``consts`` (:func:`consts_size`) then ``params``
-    (:func:`params_size`). Returns ``(status, clipped)``; ``contact`` and ``out`` as there.
+    ``layout``: see :data:`LAYOUT_N`. ``values``: ``consts`` (:func:`consts_size`), ``params``
+    (:func:`params_size`), then the applied wrench (:data:`APPLIED_SIZE`). Returns ``(status, clipped)``;
+    ``contact`` and ``out`` as there.
     """
     functions = layout[:FUNCTIONS_SIZE]
     pointers = layout[FUNCTIONS_SIZE : FUNCTIONS_SIZE + PTR_SIZE]
@@ -550,7 +583,8 @@ def physics_step(layout, values, elapsed, contact, work, out):
     qpos_ids, dof_ids = layout[start : start + n], layout[start + n : start + 2 * n]
     tool_ids = layout[start + 2 * n : start + 2 * n + tools]
     consts_end = 4 * n + 13
-    consts, params = values[:consts_end], values[consts_end:]
+    params_end = consts_end + 164 + 3 * n
+    consts, params, applied = values[:consts_end], values[consts_end:params_end], values[params_end:]
     qvel = numba.carray(_as_float_pointer(pointers[PTR_QVEL]), dims[DIM_NV])
     scaled, tanh_qd = np.empty(n), np.empty(n)
     friction_velocity = consts[3 * n : 4 * n]
@@ -562,7 +596,7 @@ def physics_step(layout, values, elapsed, contact, work, out):
     _ccall(functions[_TANH], (arguments.ctypes.data, sizes.ctypes.data, sizes[1:].ctypes.data, functions[_TANH_DATA]))
     return cartesian_physics_step(
         functions, pointers, dims, qpos_ids, dof_ids, tool_ids, consts, params, tanh_qd, elapsed, True, contact,
-        work, out,
+        work, out, applied,
     )  # fmt: skip
 
 
@@ -579,7 +613,11 @@ def law_step_with_terms(
     n, tools = layout[LAYOUT_N], layout[LAYOUT_N + 1]
     tool_ids = layout[LAYOUT_N + 2 + 2 * n : LAYOUT_N + 2 + 2 * n + tools]
     consts_end = 4 * n + 13
+    params_end = consts_end + 164 + 3 * n
+    applied = values[params_end:]
+    if applied[0] != 0.0:
+        _write_wrench(pointers, dims, applied)
     return _feedback_law_contact(
-        functions, pointers, dims, tool_ids, values[:consts_end], values[consts_end:], q, qd, mass, bias, friction,
-        jacobian, jacobian_dot_qd, position, rotation, elapsed, True, contact, out,
+        functions, pointers, dims, tool_ids, values[:consts_end], values[consts_end:params_end], q, qd, mass, bias,
+        friction, jacobian, jacobian_dot_qd, position, rotation, elapsed, True, contact, out, applied,
     )  # fmt: skip

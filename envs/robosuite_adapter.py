@@ -155,14 +155,15 @@ def lite_substeps_supported(env: Any, arm: ImpedanceArm) -> bool:
     enabled, one arm, driven by :class:`ImpedancePartController` bound to ``arm``, every other part a
     ``SimpleGripController`` without interpolator (its command is constant within a policy step), the
     task's ``_pre_action`` robosuite's own (a task that does per-physics-step work there keeps robosuite's
-    loop), every observable disabled, lite physics, no viewer. Check it again after each reset: robosuite
-    rebuilds its controllers.
+    loop) or robosuite's followed by the scene's ``physics_step_callback`` (:func:`runs_physics_step_callback`),
+    every observable disabled, lite physics, no viewer. Check it again after each reset: robosuite rebuilds its
+    controllers.
     """
     if len(env.robots) != 1 or not env.lite_physics or env.viewer is not None:
         return False
     if any(observable.is_enabled() for observable in env._observables.values()):
         return False
-    if type(env)._pre_action is not RobotEnv._pre_action:
+    if type(env)._pre_action is not RobotEnv._pre_action and not runs_physics_step_callback(env):
         return False
     robot = env.robots[0]
     parts = robot.composite_controller.part_controllers
@@ -175,6 +176,18 @@ def lite_substeps_supported(env: Any, arm: ImpedanceArm) -> bool:
         and arms[0].arm is arm
         and all(type(part) is SimpleGripController and part.interpolator is None for part in others)
     )
+
+
+def runs_physics_step_callback(env: Any) -> bool:
+    """Whether ``env``'s ``_pre_action`` is robosuite's followed by ``env.physics_step_callback()`` (when set), and
+    nothing else: the class that defines it says so with ``callback_pre_action = _pre_action`` (the same function;
+    a subclass's or a patched ``_pre_action`` is not it), over robosuite's own (e.g.
+    :class:`~impedance_gym.envs.scenes.feeder.ImpedanceFeederScene`). The lite loop of :func:`policy_step` then
+    calls the callback itself at the same point of each physics step."""
+    owner = next(cls for cls in type(env).__mro__ if "_pre_action" in cls.__dict__)
+    if owner.__dict__.get("callback_pre_action") is not owner.__dict__["_pre_action"]:
+        return False
+    return getattr(super(owner, env)._pre_action, "__func__", None) is RobotEnv._pre_action
 
 
 def policy_step(env: Any, action: np.ndarray, lite_arm: ImpedanceArm | None = None) -> None:
@@ -193,6 +206,8 @@ def policy_step(env: Any, action: np.ndarray, lite_arm: ImpedanceArm | None = No
       about a tenth of a policy step (``np.convolve`` per axis for ``recent_ee_acc``);
     * the others run the law directly and write only the arm's ``ctrl`` (the gripper's command is
       the one already written);
+    * a scene's ``physics_step_callback`` (:func:`runs_physics_step_callback`) runs at every physics step after
+      the torques are written, before ``mj_step2``, where its ``_pre_action`` runs it;
     * the observables' update (all disabled) and the observation dict (unused: the environments read
       the simulation directly) are skipped; ``_post_action``, ``timestep`` and ``cur_time`` are kept.
 
@@ -219,8 +234,11 @@ def policy_step(env: Any, action: np.ndarray, lite_arm: ImpedanceArm | None = No
     for part_name, applied in composite.run_controller(robot._enabled_parts).items():
         index = robot._ref_actuators_indexes_dict[part_name]
         ctrl[index] = np.clip(applied, ctrlrange[index, 0], ctrlrange[index, 1])
+    callback = getattr(env, "physics_step_callback", None) if runs_physics_step_callback(env) else None
+    if callback is not None:
+        callback()
     mujoco.mj_step2(model, data)
-    lite_arm.run_physics_steps(substeps - 1)  # mj_step1, the law into the arm's ctrl, mj_step2, each
+    lite_arm.run_physics_steps(substeps - 1, callback)  # mj_step1, the law into the arm's ctrl, (callback,) mj_step2
     env.cur_time += env.control_timestep
     env._post_action(action)
 

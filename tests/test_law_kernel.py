@@ -117,19 +117,28 @@ def test_compiled_tool_load_compensation_equals_its_numpy_form():
         ("impedance_gym/PegInHole-v1", {}),  # F/T feedback, in contact after a few steps
         ("impedance_gym/Door-v0", {"ext_force_source": "none", "gains": "variable_full"}),
         ("impedance_gym/Wipe-v0", {"model": "pinocchio"}),  # the model portion from pinocchio, the rest compiled
+        ("impedance_gym/Polish-v0", {}),  # a wrench profile (the spindle) at every physics step
+        ("impedance_gym/Door-v0", {"wrench": [3.0, -2.0, 5.0, 0.2, -0.1, 0.3]}),  # set_external_wrench's
+        ("impedance_gym/Polish-v0", {"model": "pinocchio", "wrench": [1.0, 0.5, -2.0, 0.0, 0.1, 0.0]}),  # both
     ],
 )
 def test_compiled_physics_step_is_used_and_equals_the_python_path_bit_for_bit(env_id, kwargs):
     """envs/law_kernel.cartesian_physics_step (what ImpedanceArm runs after a policy step's first physics step)
     against ImpedanceArm's Python path at the same live states, through gym.make: identical torques, wrench
-    and contact-force record."""
+    feedback, contact-force record and, with an applied wrench, ``xfrc_applied``."""
     import gymnasium as gym
 
     import impedance_gym  # noqa: F401
 
+    kwargs = dict(kwargs)
+    wrench = kwargs.pop("wrench", None)
     env = gym.make(env_id, **kwargs)
     env.reset(seed=1)
+    if wrench is not None:
+        env.unwrapped.set_external_wrench(np.array(wrench))
     arm = env.unwrapped.arm
+    if wrench is not None or env_id.endswith("Polish-v0"):
+        assert arm.external_wrench is not None
     rng = np.random.default_rng(1)
     fields = ("tau_cmd", "tau_applied", "wrench_feedback", "peak_contact_force", "_contact_force_sum", "clipped_steps")
     compared = 0
@@ -138,20 +147,64 @@ def test_compiled_physics_step_is_used_and_equals_the_python_path_bit_for_bit(en
         compiled = arm._compiled
         assert compiled is not None and compiled.verified  # in use on this env
         state = [getattr(arm, name) for name in compiled._STATE]
+        xfrc = arm.data.xfrc_applied[arm.tool_body_id]
+        xfrc[:] = np.nan  # each path writes it in full (with a wrench)
         assert compiled.step(arm) is not None
         mine = [np.copy(getattr(arm, name)) for name in fields]
+        mine_xfrc = xfrc.copy()
         for name, value in zip(compiled._STATE, state, strict=True):
             setattr(arm, name, value)
+        xfrc[:] = np.nan
         arm._compiled = None
-        arm.compute_torque()  # the Python path
+        arm._physics_step_torque()  # the Python path, this physics step's external_wrench already evaluated
         arm._compiled = compiled
         for name, value in zip(fields, mine, strict=True):
             np.testing.assert_array_equal(value, getattr(arm, name), err_msg=name)
+        np.testing.assert_array_equal(mine_xfrc, xfrc, err_msg="xfrc_applied")
+        if arm.external_wrench is not None:
+            assert np.isfinite(xfrc).all() and xfrc.any()
         for name, value in zip(compiled._STATE, state, strict=True):
             setattr(arm, name, value)
         compared += 1
     assert compared == 6
     env.close()
+
+
+@pytest.mark.parametrize("env_id", ["impedance_gym/Door-v0", "impedance_gym/Polish-v0"])
+def test_rollouts_with_an_applied_wrench_are_bit_identical_on_the_compiled_and_the_python_path(env_id):
+    """A seeded rollout with a constant set_external_wrench (and, on Polish-v0, its spindle profile) on the compiled
+    step and with the compiled step switched off: the same observations, rewards, info and MuJoCo state."""
+    import gymnasium as gym
+    import mujoco
+
+    import impedance_gym  # noqa: F401
+
+    def rollout(compiled: bool):
+        env = gym.make(env_id)
+        env.reset(seed=4)
+        inner = env.unwrapped
+        inner.set_external_wrench(np.array([2.0, -1.0, -4.0, 0.1, 0.2, -0.05]))
+        if not compiled:
+            inner.arm._compiled = None
+        rng = np.random.default_rng(4)
+        rows = []
+        for _ in range(5):
+            obs, reward, terminated, _, info = env.step(rng.uniform(-1, 1, env.action_space.shape))
+            numeric = [v for _, v in sorted(info.items()) if isinstance(v, (float, int, np.ndarray))]
+            rows.append((obs, reward, terminated, *numeric))
+        assert (inner.arm._compiled is not None and inner.arm._compiled.verified) == compiled
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(inner.model, spec))
+        mujoco.mj_getState(inner.model, inner.data, state, spec)
+        env.close()
+        return rows, state
+
+    (fast, fast_state), (slow, slow_state) = rollout(True), rollout(False)
+    for fast_row, slow_row in zip(fast, slow, strict=True):
+        for a, b in zip(fast_row, slow_row, strict=True):
+            np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(fast_state, slow_state)
+    assert np.abs(fast_state).sum() > 0
 
 
 def test_compiled_physics_step_is_not_used_where_it_does_not_apply():

@@ -39,6 +39,31 @@ def test_lite_loop_matches_robosuite_step(env_id, kwargs):
             np.testing.assert_allclose(lite_value, stock_value, rtol=1e-9, atol=1e-9)
 
 
+def test_feeder_insert_runs_the_lite_loop_with_its_physics_step_callback_bit_for_bit():
+    """FeederInsert-v0's scene runs a callback at every physics step (its tool vibration, written to xfrc_applied);
+    the lite loop calls it where robosuite's _pre_action does: the same rollout, bit for bit."""
+    env_id = "impedance_gym/FeederInsert-v0"
+    lite, stock = _rollout(env_id, True, 6), _rollout(env_id, False, 6)
+    for lite_row, stock_row in zip(lite, stock, strict=True):
+        for lite_value, stock_value in zip(lite_row, stock_row, strict=True):
+            np.testing.assert_array_equal(lite_value, stock_value)
+
+
+def test_a_scene_whose_pre_action_does_more_than_the_callback_keeps_robosuite_loop(monkeypatch):
+    from impedance_gym.envs.robosuite_adapter import lite_substeps_supported, runs_physics_step_callback
+
+    env = gym.make("impedance_gym/FeederInsert-v0")
+    env.reset(seed=0)
+    inner = env.unwrapped
+    assert runs_physics_step_callback(inner.sim_env) and lite_substeps_supported(inner.sim_env, inner.arm)
+    scene = type(inner.sim_env)
+    stock = scene._pre_action
+    monkeypatch.setattr(scene, "_pre_action", lambda self, action, policy_step=False: stock(self, action, policy_step))
+    assert not runs_physics_step_callback(inner.sim_env)  # defined anew, without the class's declaration
+    assert not lite_substeps_supported(inner.sim_env, inner.arm)
+    env.close()
+
+
 def test_task_with_its_own_pre_action_keeps_robosuite_loop(monkeypatch):
     from impedance_gym.envs.robosuite_adapter import lite_substeps_supported
 

@@ -49,5 +49,8 @@ class ImpedanceFeederScene(ImpedancePegInHoleScene):
         if self.physics_step_callback is not None:
             self.physics_step_callback()
 
+    # This _pre_action is robosuite's, then the callback: the lite loop (robosuite_adapter.policy_step) may run it.
+    callback_pre_action = _pre_action
+
 
 __all__ = ["FEEDER_AXES", "FEEDER_JOINT_PREFIX", "ImpedanceFeederScene"]
