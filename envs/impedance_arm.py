@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Literal
+from typing import Literal, Protocol
 
 import mujoco
 import numpy as np
@@ -178,6 +178,7 @@ class ImpedanceArm:
         self.external_wrench: np.ndarray | None = None  # what the next physics step applies: user's + profile's
         self.user_wrench: np.ndarray | None = None  # set_external_wrench's
         self._wrench_profile: Callable[[float], np.ndarray] | None = None
+        self._compiled_profile = None  # set_external_wrench_profile's ``compiled``
         self.tank = EnergyTank(config.tank_capacity) if config.passivity == "tank" else None
         # Read at every physics step: views and flags fetched once (MjData attribute lookups are not free).
         self._cartesian = config.space == "cartesian"
@@ -239,7 +240,7 @@ class ImpedanceArm:
         # The tank's observer: (V, e) at the last booked instant and the feedback the law used since, (d,).
         self._observed: tuple[float, np.ndarray] | None = None
         self._port = np.zeros(self.gain_dim)
-        self._wrench_profile = None
+        self._wrench_profile = self._compiled_profile = None
         self.set_external_wrench(None)
         self.set_external_joint_torque(None)
         self.unstable = False
@@ -452,14 +453,21 @@ class ImpedanceArm:
         self.data.xfrc_applied[self.tool_body_id] = 0.0
         self._apply_external_wrench()
 
-    def set_external_wrench_profile(self, profile: Callable[[float], np.ndarray] | None) -> None:
+    def set_external_wrench_profile(
+        self, profile: Callable[[float], np.ndarray] | None, compiled: CompiledProfile | None = None
+    ) -> None:
         """Apply a world-frame wrench that changes at every physics step: ``profile(t)`` (t the simulation time, s)
         gives the [force (N); torque (N·m)] (6,) the next physics step applies at the end effector, beyond the
         wrist sensor (as :meth:`set_external_wrench`); None clears it. The profile is not validated per step:
         it must return finite (6,) arrays. It is called once per physics step, after ``mj_step1``, before the law
         (it may read the arm's ``substep``, ``segment`` and the ``external_wrench`` of the last physics step). A
-        wrench of :meth:`set_external_wrench` adds to it; :meth:`reset` clears both."""
+        wrench of :meth:`set_external_wrench` adds to it; :meth:`reset` clears both.
+
+        ``compiled``: the same profile compiled (:class:`CompiledProfile`), which the compiled loop of
+        :meth:`run_physics_steps` then runs instead, once a physics step of it has been checked against ``profile``
+        bit for bit (every number and record; on a difference it is never used)."""
         self._wrench_profile = profile
+        self._compiled_profile = compiled if profile is not None else None
         self.data.xfrc_applied[self.tool_body_id] = 0.0
         self._apply_external_wrench()
 
@@ -475,8 +483,17 @@ class ImpedanceArm:
         if profile is None:
             self.external_wrench = user
         else:
+            compiled = self._compiled_profile
+            # The compiled profile is checked once, at a physics step within a segment (at its start the target is
+            # the knot itself), with the compiled law in use: at the same state, before the profile runs for real.
+            check = compiled is not None and not compiled.verified and self.substep > 0 and self._compiled is not None
+            expected = compiled.evaluate(self) if check else None
             wrench = profile(float(self.data.time))
             self.external_wrench = wrench if user is None else wrench + user
+            if check:
+                compiled.confirm(self, expected)
+                if not compiled.verified:
+                    self._compiled_profile = None  # another BLAS or libm: the Python profile from now on
 
     def _write_external_wrench(self) -> None:
         """``external_wrench`` into ``xfrc_applied`` of the tool body (the compiled step writes the same)."""
@@ -548,9 +565,10 @@ class ImpedanceArm:
         m, d = self.model, self.data
         step1, step2, ctrl, index = mujoco.mj_step1, mujoco.mj_step2, d.ctrl, self._actuator_index
         compiled = self._compiled
+        profile = self._compiled_profile
         if (
-            compiled is not None and compiled.verified and self.substep and self._wrench_profile is None
-            and self.tank is None and callback is None
+            compiled is not None and compiled.verified and self.substep and self.tank is None and callback is None
+            and (self._wrench_profile is None or (profile is not None and profile.verified))
         ):  # fmt: skip
             done, pending = compiled.run(self, count)
             if pending:  # mj_step1 of the next physics step has run (and the constant wrench is written)
@@ -781,7 +799,7 @@ class _CompiledStep:
         m, d, n = arm.model, arm.data, arm.n
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         layout, values, work, contact = self.layout, self.values, self.work, self.contact
-        self._set_applied(arm.external_wrench)  # the user's, constant (no profile here)
+        self._set_applied(arm.external_wrench)  # the user's (constant), or the profile's at the last physics step
         if self.external_model:
             call = self._call
 
@@ -789,13 +807,24 @@ class _CompiledStep:
                 return call(arm, elapsed, out)
         else:
             physics_step = law_kernel.physics_step
+        profile = arm._compiled_profile if arm._wrench_profile is not None else None
+        if profile is not None:
+            extra, evaluate, fused = profile.begin(arm, count), profile.evaluate_kernel, profile.kernel
+            if self.external_model:
+                fused = None
         contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
         out = np.empty(2 * n + 6)
         ctrl, index, torque = d.ctrl, arm._actuator_index, out[n : 2 * n]
         substep, dt, clipped_steps, done, pending = arm.substep, arm.dt, 0, 0, False
         for _ in range(count):
             step1(m, d)
-            status, clipped = physics_step(layout, values, substep * dt, contact, work, out)
+            if profile is None:
+                status, clipped = physics_step(layout, values, substep * dt, contact, work, out)
+            elif fused is not None:
+                status, clipped = fused(layout, values, *extra, d.time, substep * dt, contact, work, out)
+            else:
+                evaluate(layout, values, *extra, d.time, substep * dt)
+                status, clipped = physics_step(layout, values, substep * dt, contact, work, out)
             if status != OK:
                 pending = True
                 break
@@ -811,7 +840,16 @@ class _CompiledStep:
             arm.substep = substep
             arm.clipped_steps += clipped_steps
             arm.tau_cmd, arm.tau_applied, arm.wrench_feedback = out[:n], out[n : 2 * n], out[2 * n :]
+        if profile is not None:  # the profile's records and state, and the wrench of the last step evaluated
+            profile.end(arm)
+            arm.external_wrench = self.applied[1:].copy()
         return done, pending
+
+    def ensure_packed(self, arm: ImpedanceArm) -> None:
+        """``params`` up to date with the arm's segment, gains and posture."""
+        packed = self._packed
+        if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
+            self._pack(arm)
 
     _STATE = ("substep", "peak_contact_force", "_contact_force_sum", "_contact_force_count", "clipped_steps",
               "_target_at", "_target", "tau_cmd", "tau_applied", "wrench_feedback", "unstable")  # fmt: skip
@@ -842,6 +880,33 @@ class _CompiledStep:
         if not same:
             arm._compiled = None  # another BLAS or libm: the Python path from now on
         return None
+
+
+class CompiledProfile(Protocol):
+    """A wrench profile compiled (:meth:`ImpedanceArm.set_external_wrench_profile`'s ``compiled``): e.g.
+    :class:`~impedance_gym.envs.polish_v0.CompiledSpindle`.
+
+    ``kernel(layout, values, *extra, time, elapsed, contact, work, out)`` evaluates the profile (the user's wrench
+    added) into the applied-wrench block of ``values`` and runs :func:`~impedance_gym.envs.law_kernel.physics_step`;
+    ``evaluate_kernel(layout, values, *extra, time, elapsed)`` evaluates it alone (``layout``, ``values`` those of
+    :class:`_CompiledStep`; ``time`` the simulation time and ``elapsed`` the time into the segment, s).
+    """
+
+    verified: bool
+    kernel: Callable[..., tuple[int, bool]]
+    evaluate_kernel: Callable[..., None]
+
+    def begin(self, arm: ImpedanceArm, count: int) -> tuple:
+        """Load the profile's state before up to ``count`` physics steps; returns the kernels' ``extra``."""
+
+    def end(self, arm: ImpedanceArm) -> None:
+        """Hand the state and the records of the physics steps run since :meth:`begin` back to the profile's owner."""
+
+    def evaluate(self, arm: ImpedanceArm) -> object:
+        """The compiled evaluation at the arm's state (after ``mj_step1``), kept aside: no effect on the owner."""
+
+    def confirm(self, arm: ImpedanceArm, expected: object) -> None:
+        """After the Python profile ran at the same state: ``verified`` if it gave exactly ``expected``."""
 
 
 def _as_slice(ids: np.ndarray) -> slice | np.ndarray:

@@ -313,7 +313,8 @@ def native_functions() -> np.ndarray | None:
         functions = [getattr(mj, name) for name in NATIVE_FUNCTIONS[:5]]
         for suffix in ("64_", "", "_64"):
             try:
-                functions += [getattr(blas, f"cblas_dgemv{suffix}"), getattr(blas, f"cblas_ddot{suffix}")]
+                names = ("cblas_dgemv", "cblas_ddot", "cblas_dgemm")
+                blas_functions = [getattr(blas, f"{name}{suffix}") for name in names]
                 break
             except AttributeError:
                 continue
@@ -321,10 +322,11 @@ def native_functions() -> np.ndarray | None:
             return None
     except (OSError, AttributeError):
         return None
-    tanh = _numpy_tanh_loop()
-    if tanh is None:
+    loops = [_numpy_loop(ufunc) for ufunc in (np.tanh, np.cos, np.sin)]
+    if any(loop is None for loop in loops):
         return None
-    return np.array([_address(f) for f in functions] + list(tanh), dtype=np.int64)
+    addresses = [_address(f) for f in functions + blas_functions[:2]] + list(loops[0]) + [_address(blas_functions[2])]
+    return np.array(addresses + list(loops[1]) + list(loops[2]), dtype=np.int64)
 
 
 class _UFuncHead(ctypes.Structure):
@@ -338,11 +340,11 @@ class _UFuncHead(ctypes.Structure):
     )  # fmt: skip
 
 
-def _numpy_tanh_loop() -> tuple[int, int] | None:
-    """(address, data) of the float64 inner loop ``np.tanh`` runs (numpy's SIMD tanh, which differs from libm's
-    in the last bit), or None if the ufunc's table does not look as expected."""
-    head = _UFuncHead.from_address(id(np.tanh))
-    if (head.nin, head.nout, head.name) != (1, 1, b"tanh") or not 0 < head.ntypes < 64:
+def _numpy_loop(ufunc: np.ufunc) -> tuple[int, int] | None:
+    """(address, data) of the float64 inner loop the unary ``ufunc`` runs (numpy's SIMD tanh, cos and sin, which
+    differ from libm's in the last bit), or None if the ufunc's table does not look as expected."""
+    head = _UFuncHead.from_address(id(ufunc))
+    if (head.nin, head.nout, head.name) != (1, 1, ufunc.__name__.encode()) or not 0 < head.ntypes < 64:
         return None
     double = np.dtype(np.float64).num
     for i in range(head.ntypes):
@@ -353,9 +355,11 @@ def _numpy_tanh_loop() -> tuple[int, int] | None:
 
 NATIVE_FUNCTIONS = (
     "mj_fullM", "mj_jacSite", "mj_jacDot", "mj_objectAcceleration", "mj_objectVelocity", "cblas_dgemv", "cblas_ddot",
-    "np.tanh float64 loop", "its data",
+    "np.tanh float64 loop", "its data", "cblas_dgemm", "np.cos float64 loop", "its data", "np.sin float64 loop",
+    "its data",
 )  # fmt: skip
 _FULL_M, _JAC_SITE, _JAC_DOT, _OBJECT_ACCELERATION, _OBJECT_VELOCITY, _DGEMV, DDOT, _TANH, _TANH_DATA = range(9)
+_DGEMM, _COS, _COS_DATA, _SIN, _SIN_DATA = range(9, 14)
 FUNCTIONS_SIZE = len(NATIVE_FUNCTIONS)
 _CBLAS_ROW_MAJOR, _CBLAS_NO_TRANS = 101, 111
 _MJOBJ_XBODY = 2
@@ -621,3 +625,116 @@ def law_step_with_terms(
         functions, pointers, dims, tool_ids, values[:consts_end], values[consts_end:params_end], q, qd, mass, bias,
         friction, jacobian, jacobian_dot_qd, position, rotation, elapsed, True, contact, out, applied,
     )  # fmt: skip
+
+
+# -- a wrench profile, compiled: Polish-v0's spindle (envs/polish_v0.py, PolishV0Env._spindle) ---------------------
+#
+# The profile runs at every physics step before the law; in Python it costs more than the compiled law itself. Its
+# arithmetic is repeated here with the same calls where numpy's differ from libm's or from a plain sum: numpy's own
+# float64 cos and sin loops, and OpenBLAS's dgemm for the segment's sample (``W.dot(sample_knots)``).
+
+# ``spindle`` layout (float64): the profile's constants, its state, the user's wrench, the record counts.
+(SPINDLE_AMPLITUDE, SPINDLE_PHASE, SPINDLE_FREQ, SPINDLE_RAMP, SPINDLE_START, SPINDLE_THRESHOLD, SPINDLE_TOUCHED,
+ SPINDLE_USER_FLAG) = range(8)  # fmt: skip
+SPINDLE_USER = 8  # the user's wrench (6), added when SPINDLE_USER_FLAG is 1
+SPINDLE_ERRORS, SPINDLE_FORCES = 14, 15  # how many rows of ``errors`` and ``forces`` are filled
+SPINDLE_SIZE = 16
+
+
+@numba.njit(cache=True, inline="always")
+def _numpy_unary(functions, index, x):
+    """numpy's float64 loop at ``functions[index]`` (its data at ``index + 1``) on the one value ``x``."""
+    value, result = np.empty(1), np.empty(1)
+    value[0] = x
+    arguments, sizes = np.empty(2, np.int64), np.empty(3, np.int64)
+    arguments[0], arguments[1] = value.ctypes.data, result.ctypes.data
+    sizes[0], sizes[1], sizes[2] = 1, 8, 8
+    _ccall(functions[index], (arguments.ctypes.data, sizes.ctypes.data, sizes[1:].ctypes.data, functions[index + 1]))
+    return result[0]
+
+
+@numba.njit(cache=True)
+def spindle_wrench(layout, values, spindle, errors, forces, time, elapsed):
+    """``PolishV0Env._spindle(time)`` (and the user's wrench added, as ``ImpedanceArm._next_external_wrench``) into
+    the applied-wrench block of ``values``, which holds the last physics step's on entry.
+
+    ``spindle``: :data:`SPINDLE_SIZE` values (its touched flag and record counts are updated). ``errors`` (k, 4):
+    rows ``(t, x* - x)`` appended before the touch; ``forces`` (k, 2): rows ``(t, F_z)`` after it (the profile's
+    ``_step_errors`` and ``_forces_window``). ``time``: the simulation time, s; ``elapsed``: s into the segment.
+    """
+    functions = layout[:FUNCTIONS_SIZE]
+    pointers = layout[FUNCTIONS_SIZE : FUNCTIONS_SIZE + PTR_SIZE]
+    dims = layout[FUNCTIONS_SIZE + PTR_SIZE : LAYOUT_N]
+    n, tools = layout[LAYOUT_N], layout[LAYOUT_N + 1]
+    tool_ids = layout[LAYOUT_N + 2 + 2 * n : LAYOUT_N + 2 + 2 * n + tools]
+    params_start = 4 * n + 13
+    params = values[params_start : params_start + 164 + 3 * n]
+    applied = values[params_start + 164 + 3 * n :]
+    nbody, nsite = dims[DIM_NBODY], dims[DIM_NSITE]
+    # The contact: cfrc_ext (the last physics step's) on the tool bodies, less the wrench applied then.
+    cfrc_ext = numba.carray(_as_float_pointer(pointers[PTR_CFRC_EXT]), (nbody, 6))
+    contact = np.empty(3)
+    for i in range(3):
+        contact[i] = cfrc_ext[tool_ids[0], 3 + i]
+    for b in range(1, tool_ids.shape[0]):
+        for i in range(3):
+            contact[i] += cfrc_ext[tool_ids[b], 3 + i]
+    for i in range(3):
+        contact[i] = contact[i] - applied[1 + i]
+    wrench = np.zeros(6)
+    if spindle[SPINDLE_TOUCHED] != 0.0:
+        k = int(spindle[SPINDLE_FORCES])
+        forces[k, 0], forces[k, 1] = time, contact[2]
+        spindle[SPINDLE_FORCES] = k + 1
+    elif math.sqrt(ccall_double(functions[DDOT], (np.int64(3), contact.ctypes.data, np.int64(1),
+                                                  contact.ctypes.data, np.int64(1)))) > spindle[SPINDLE_THRESHOLD]:
+        spindle[SPINDLE_TOUCHED] = 1.0
+    else:
+        # CartesianSegment.sample(elapsed).position: W (3, 4) . sample_knots (4, 7), numpy's dgemm.
+        weights = np.empty((3, 4))
+        duration = params[55]
+        if elapsed > duration * (1.0 + 1e-9):
+            for i in range(3):
+                for j in range(4):
+                    weights[i, j] = 0.0
+            weights[0, 2] = 1.0
+        else:
+            _hermite_weights(elapsed, duration, weights)
+        knots = np.empty((4, 7))
+        for i in range(4):
+            for j in range(7):
+                knots[i, j] = params[7 * i + j]
+        sample = np.empty((3, 7))
+        _ccall(
+            functions[_DGEMM],
+            (np.int32(_CBLAS_ROW_MAJOR), np.int32(_CBLAS_NO_TRANS), np.int32(_CBLAS_NO_TRANS), np.int64(3),
+             np.int64(7), np.int64(4), 1.0, weights.ctypes.data, np.int64(4), knots.ctypes.data, np.int64(7), 0.0,
+             sample.ctypes.data, np.int64(7)),
+        )  # fmt: skip
+        site_xpos = numba.carray(_as_float_pointer(pointers[PTR_SITE_XPOS]), (nsite, 3))
+        site = dims[DIM_SITE]
+        k = int(spindle[SPINDLE_ERRORS])
+        errors[k, 0] = time
+        for i in range(3):
+            errors[k, 1 + i] = sample[0, i] - site_xpos[site, i]
+        spindle[SPINDLE_ERRORS] = k + 1
+        # task_terms.faded_sine at t = time - start: raised_cosine_fade(t, ramp) * A * sin(2 pi f t + phi).
+        t = time - spindle[SPINDLE_START]
+        ramp = spindle[SPINDLE_RAMP]
+        fade = 0.5 - 0.5 * _numpy_unary(functions, _COS, np.pi * min(t, ramp) / ramp)
+        sine = _numpy_unary(functions, _SIN, 2.0 * np.pi * spindle[SPINDLE_FREQ] * t + spindle[SPINDLE_PHASE])
+        wrench[2] = fade * spindle[SPINDLE_AMPLITUDE] * sine
+    applied[0] = 1.0
+    if spindle[SPINDLE_USER_FLAG] != 0.0:
+        for i in range(6):
+            applied[1 + i] = wrench[i] + spindle[SPINDLE_USER + i]
+    else:
+        for i in range(6):
+            applied[1 + i] = wrench[i]
+
+
+@numba.njit(cache=True)
+def spindle_physics_step(layout, values, spindle, errors, forces, time, elapsed, contact, work, out):
+    """:func:`spindle_wrench` then :func:`physics_step`: one physics step of Polish-v0's arm, compiled."""
+    spindle_wrench(layout, values, spindle, errors, forces, time, elapsed)
+    return physics_step(layout, values, elapsed, contact, work, out)

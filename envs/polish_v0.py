@@ -171,6 +171,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..control.exceptions import InvalidTaskArgumentError
+from . import law_kernel
 from .scenes.polish import ImpedancePolishScene
 from .scenes.vibration import Shaker
 from .task_terms import faded_sine, in_range, interval, non_negative, positive, reward_weights
@@ -204,6 +205,66 @@ def vibration_amplitude(samples: np.ndarray, freq: float) -> float:
     at ``freq`` (its largest excursion; ``|e_z|``'s amplitude for the axial spindle)."""
     _, quadrature = lock_in(samples[:, 0], samples[:, 1:], freq)
     return float(np.linalg.svd(quadrature.T, compute_uv=False)[0])
+
+
+class CompiledSpindle:
+    """:meth:`PolishV0Env._spindle` compiled (:func:`~impedance_gym.envs.law_kernel.spindle_wrench`), for the
+    compiled loop of :meth:`~impedance_gym.envs.impedance_arm.ImpedanceArm.run_physics_steps`: the same wrench,
+    first touch and records (``_step_errors``, ``_forces_window``), bit for bit; the arm checks one physics step of
+    it against ``_spindle`` before it uses it (:class:`~impedance_gym.envs.impedance_arm.CompiledProfile`)."""
+
+    kernel = staticmethod(law_kernel.spindle_physics_step)
+    evaluate_kernel = staticmethod(law_kernel.spindle_wrench)
+
+    def __init__(self, env: PolishV0Env) -> None:
+        self.env = env
+        self.verified = False
+        self.spindle = np.zeros(law_kernel.SPINDLE_SIZE)
+        self.errors, self.forces = np.empty((32, 4)), np.empty((32, 2))
+
+    def begin(self, arm: Any, count: int) -> tuple:
+        env, k = self.env, law_kernel
+        spindle = self.spindle
+        spindle[k.SPINDLE_AMPLITUDE], spindle[k.SPINDLE_PHASE] = env.spindle_amplitude, env.spindle_phase
+        spindle[k.SPINDLE_FREQ], spindle[k.SPINDLE_RAMP] = env.spindle_freq, env.spindle_ramp
+        spindle[k.SPINDLE_START], spindle[k.SPINDLE_THRESHOLD] = env._spindle_start, TOUCH_THRESHOLD
+        spindle[k.SPINDLE_TOUCHED] = float(env._touched)
+        user = arm.user_wrench
+        spindle[k.SPINDLE_USER_FLAG] = 0.0 if user is None else 1.0
+        spindle[k.SPINDLE_USER : k.SPINDLE_USER + 6] = 0.0 if user is None else user
+        spindle[k.SPINDLE_ERRORS] = spindle[k.SPINDLE_FORCES] = 0.0
+        if len(self.errors) < count:
+            self.errors, self.forces = np.empty((count, 4)), np.empty((count, 2))
+        return spindle, self.errors, self.forces
+
+    def end(self, arm: Any) -> None:
+        env, spindle, k = self.env, self.spindle, law_kernel
+        env._touched = bool(spindle[k.SPINDLE_TOUCHED])
+        env._step_errors.extend(map(tuple, self.errors[: int(spindle[k.SPINDLE_ERRORS])].tolist()))
+        env._forces_window.extend(map(tuple, self.forces[: int(spindle[k.SPINDLE_FORCES])].tolist()))
+
+    def evaluate(self, arm: Any) -> tuple:
+        compiled = arm._compiled
+        compiled.ensure_packed(arm)
+        compiled._set_applied(arm.external_wrench)  # the last physics step's, as _spindle sees it
+        extra = self.begin(arm, 1)
+        self.evaluate_kernel(compiled.layout, compiled.values, *extra, float(arm.data.time), arm.substep * arm.dt)
+        spindle, k = self.spindle, law_kernel
+        errors = self.errors[: int(spindle[k.SPINDLE_ERRORS])].copy()
+        forces = self.forces[: int(spindle[k.SPINDLE_FORCES])].copy()
+        env = self.env
+        return (compiled.applied[1:].copy(), bool(spindle[k.SPINDLE_TOUCHED]), errors, forces,
+                len(env._step_errors), len(env._forces_window))  # fmt: skip
+
+    def confirm(self, arm: Any, expected: tuple) -> None:
+        wrench, touched, errors, forces, errors_before, forces_before = expected
+        env = self.env
+        python_errors = np.array(env._step_errors[errors_before:], dtype=float).reshape(-1, 4)
+        python_forces = np.array(env._forces_window[forces_before:], dtype=float).reshape(-1, 2)
+        self.verified = (
+            np.array_equal(wrench, arm.external_wrench) and touched == env._touched
+            and np.array_equal(errors, python_errors) and np.array_equal(forces, python_forces)
+        )  # fmt: skip
 
 
 M_RATIO_BOUNDS = (0.5, 4.0)
@@ -315,7 +376,7 @@ class PolishV0Env(WipeV1Env):
         self._window_samples = self.tracking_window * round(1.0 / (self.control_freq * self.model.opt.timestep))
         self._spindle_start = float(self.data.time)
         # also at A = 0: the profile checks the tracking, then records the contact force, at every physics step
-        self.arm.set_external_wrench_profile(self._spindle)
+        self.arm.set_external_wrench_profile(self._spindle, CompiledSpindle(self))
 
     # -- the spindle, at every physics step --------------------------------------------------------
     def _spindle(self, time: float) -> np.ndarray:

@@ -204,3 +204,58 @@ def test_card_policies_run_and_the_spindle_stops_at_the_touch():
         assert info["touched"] and not terminated
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("user_wrench", [None, [0.4, -0.3, 0.2, 0.0, 0.01, 0.0]])
+def test_the_compiled_spindle_gives_the_python_spindle_bit_for_bit_through_the_touch(user_wrench):
+    """The compiled loop runs the spindle compiled (envs/law_kernel.spindle_wrench) once one physics step of it
+    matched ``_spindle``; a rollout through the first touch and on in contact, with and without a user's wrench beside
+    it, is bit-identical to one with the compiled spindle switched off: observations, rewards, info, MuJoCo's state,
+    and the per-physics-step records (tracking errors before the touch, normal forces after it)."""
+    import mujoco
+
+    def rollout(compiled: bool):
+        env = gym.make(ENV_ID, gains="variable_full")
+        try:
+            obs, _ = env.reset(seed=5)
+            inner = env.unwrapped
+            arm = inner.arm
+            if user_wrench is not None:
+                inner.set_external_wrench(np.array(user_wrench))
+            if not compiled:
+                arm._compiled_profile = None
+            policy = scripted_policy(env)
+            policy.reset()
+            rows, records, after_touch = [], [], 0
+            reward_terms = inner._reward_terms
+
+            def recorded_reward_terms():  # the records of the step's physics steps, before the step's reward uses them
+                records.append((np.array(inner._step_errors, dtype=float), np.array(inner._forces_window, dtype=float)))
+                return reward_terms()
+
+            inner._reward_terms = recorded_reward_terms
+            while after_touch < 8 and len(rows) < 150:
+                obs, reward, terminated, _, info = env.step(policy.predict(obs)[0])
+                rows.append((obs, reward, terminated, *(info[key] for key in sorted(info)
+                                                         if isinstance(info[key], (float, int, bool)))))
+                after_touch += bool(info["touched"])
+            assert info["touched"], "the rollout must reach the touch"
+            used = arm._compiled_profile is not None and arm._compiled_profile.verified
+            assert used == compiled and arm._compiled.verified
+            spec = mujoco.mjtState.mjSTATE_INTEGRATION
+            state = np.empty(mujoco.mj_stateSize(inner.model, spec))
+            mujoco.mj_getState(inner.model, inner.data, state, spec)
+            return rows, records, state
+        finally:
+            env.close()
+
+    fast, slow = rollout(True), rollout(False)
+    assert len(fast[0]) == len(slow[0])
+    for fast_row, slow_row in zip(fast[0], slow[0], strict=True):
+        for a, b in zip(fast_row, slow_row, strict=True):
+            np.testing.assert_array_equal(a, b)
+    for (fast_errors, fast_forces), (slow_errors, slow_forces) in zip(fast[1], slow[1], strict=True):
+        np.testing.assert_array_equal(fast_errors, slow_errors)
+        np.testing.assert_array_equal(fast_forces, slow_forces)
+    assert any(len(forces) for _, forces in fast[1]) and any(len(errors) for errors, _ in fast[1])
+    np.testing.assert_array_equal(fast[2], slow[2])
