@@ -712,12 +712,22 @@ class _CompiledStep:
         self.verified = False
         # The pinocchio model portion runs in Python (pinocchio's own calls); the rest of the step is compiled.
         self.external_model = type(arm.dynamics) is not MujocoArmModel
+        # PinocchioArm itself (not a PerturbedArmModel around it): its raw outputs go to the compiled step.
+        self.pinocchio = arm.dynamics if type(arm.dynamics).__name__ == "PinocchioArm" else None
+        if self.pinocchio is not None:
+            self.armature_damping = np.concatenate((self.pinocchio.armature, self.pinocchio.damping))
 
     def _call(self, arm: ImpedanceArm, elapsed: float, out: np.ndarray) -> tuple[int, bool]:
         """The compiled step at ``elapsed`` into ``out``: (status, clipped), as :func:`law_kernel.physics_step`."""
         if not self.external_model:
             return law_kernel.physics_step(self.layout, self.values, elapsed, self.contact, self.work, out)
         q, qd = arm._qpos[arm._qpos_index], arm._qvel[arm._dof_index]
+        if self.pinocchio is not None:  # pinocchio's seven calls here, its numpy steps compiled
+            upper, nle, jacobian, position, rotation, accel = self.pinocchio.raw_terms(q, qd)
+            return law_kernel.law_step_with_pinocchio(
+                self.layout, self.values, q, qd, upper, nle, jacobian, position, rotation, accel,
+                self.armature_damping, elapsed, self.contact, out,
+            )  # fmt: skip
         try:
             terms, kinematics = arm.dynamics.compute(q, qd)
         except (ValueError, np.linalg.LinAlgError):  # the Python path meets (and handles) the same

@@ -627,6 +627,52 @@ def law_step_with_terms(
     )  # fmt: skip
 
 
+@numba.njit(cache=True)
+def law_step_with_pinocchio(
+    layout, values, q, qd, upper, nle, jacobian, position, rotation, jacobian_dot_qd, armature_damping, elapsed,
+    contact, out,
+):  # fmt: skip
+    """:func:`law_step_with_terms` from pinocchio's raw outputs (:meth:`PinocchioArm.raw_terms
+    <impedance_gym.envs.dynamics.pinocchio_model.PinocchioArm.raw_terms>`), with what
+    :meth:`~impedance_gym.envs.dynamics.pinocchio_model.PinocchioArm.compute` does in numpy done here, the same
+    operations in the same order: ``M = upper + diag(armature)`` with its lower triangle from ``upper.T``, and
+    ``friction = damping qd + frictionloss tanh(qd / friction_velocity)`` (numpy's tanh loop).
+    ``armature_damping``: (2n,). A non-finite q or qd returns FACTORISATION_FAILED (``compute`` raises there).
+    """
+    functions = layout[:FUNCTIONS_SIZE]
+    n = layout[LAYOUT_N]
+    for k in range(n):
+        if not (math.isfinite(q[k]) and math.isfinite(qd[k])):
+            return FACTORISATION_FAILED, False
+    consts_end = 4 * n + 13
+    consts = values[:consts_end]
+    mass = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            if j >= i:
+                mass[i, j] = upper[i, j] + (armature_damping[i] if i == j else 0.0)
+            else:
+                mass[i, j] = upper[j, i]
+    scaled, tanh_qd = np.empty(n), np.empty(n)
+    frictionloss, friction_velocity = consts[2 * n : 3 * n], consts[3 * n : 4 * n]
+    for k in range(n):
+        scaled[k] = qd[k] / friction_velocity[k]
+    arguments, sizes = np.empty(2, np.int64), np.empty(3, np.int64)
+    arguments[0], arguments[1] = scaled.ctypes.data, tanh_qd.ctypes.data
+    sizes[0], sizes[1], sizes[2] = n, 8, 8
+    _ccall(functions[_TANH], (arguments.ctypes.data, sizes.ctypes.data, sizes[1:].ctypes.data, functions[_TANH_DATA]))
+    friction = np.empty(n)
+    for k in range(n):
+        friction[k] = armature_damping[n + k] * qd[k] + frictionloss[k] * tanh_qd[k]
+    bias = np.empty(n)
+    for k in range(n):
+        bias[k] = nle[k]
+    return law_step_with_terms(
+        layout, values, q, qd, mass, bias, friction, jacobian, jacobian_dot_qd, position, rotation, elapsed, contact,
+        out,
+    )  # fmt: skip
+
+
 # -- a wrench profile, compiled: Polish-v0's spindle (envs/polish_v0.py, PolishV0Env._spindle) ---------------------
 #
 # The profile runs at every physics step before the law; in Python it costs more than the compiled law itself. Its

@@ -118,6 +118,25 @@ class PinocchioArm:
         )
         return ModelTerms(mass_matrix=mass, bias=bias, friction=friction), kin
 
+    def raw_terms(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, ...]:
+        """What :meth:`compute` gets from pinocchio, before its numpy steps: the same seven calls in the same order,
+        for a compiled caller that assembles M, the bias and the friction itself bit for bit
+        (:func:`~impedance_gym.envs.law_kernel.law_step_with_pinocchio`). ``q``, ``qd``: (n,), not checked.
+
+        Returns:
+            ``(crba's upper triangle (n, n), nonLinearEffects (n,), the frame Jacobian (6, n), the frame's position
+            (3,) and rotation (3, 3), its classical acceleration (6,))``, as in :meth:`compute`.
+        """
+        model, data, fid = self.model, self.data, self.frame_id
+        upper = pin.crba(model, data, q)
+        bias = pin.nonLinearEffects(model, data, q, qd)
+        pin.forwardKinematics(model, data, q, qd, self._zeros)
+        pin.computeJointJacobians(model, data)
+        placement = pin.updateFramePlacement(model, data, fid)
+        jacobian = pin.getFrameJacobian(model, data, fid, _LWA)
+        accel = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+        return upper, bias, jacobian, placement.translation, placement.rotation, accel.vector
+
 
 def _all_finite(values: np.ndarray) -> bool:
     """``np.isfinite(values).all()``, cheaply when true (the dot product is finite unless it overflows)."""
