@@ -407,12 +407,17 @@ PROFILE_CATEGORIES = (
     "env: reward terms and task checks",
     "env: inertia scale",
 )
+SCRIPTED_POLICY = "the scripted baseline's predict (not the env's)"
+"""``bench --profile --scripted``: the category timing the policy's own CPU, left out of the policy step."""
 
 
-def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) -> tuple[float, dict[str, float]]:
-    """CPU time of one policy step of ``gym.make(env_id, **kwargs)`` (random actions from ``seed``, after 20
-    warm-up steps), µs, and its exclusive part per :data:`PROFILE_CATEGORIES` (the rest is ``"glue"``: the
-    wrappers, gymnasium and the lines between), µs per policy step.
+def policy_step_profile(
+    env_id: str, steps: int = 300, seed: int = 0, scripted: bool = False, **kwargs
+) -> tuple[float, dict[str, float]]:
+    """CPU time of one policy step of ``gym.make(env_id, **kwargs)`` (random actions from ``seed``, or with
+    ``scripted`` the id's scripted baseline, ``policies.scripted.scripted_policy``; after 20 warm-up steps), µs, and
+    its exclusive part per :data:`PROFILE_CATEGORIES` (the rest is ``"glue"``: the wrappers, gymnasium and the lines
+    between), µs per policy step. Under ``scripted`` the policy's own CPU (:data:`SCRIPTED_POLICY`) is left out.
 
     Each category's calls are wrapped with a CPU timer (``time.process_time_ns``) that leaves out the calls it
     makes to another category, so the parts add up to the total. The timers themselves cost about 1 µs per call
@@ -479,13 +484,34 @@ def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) 
         for name, category in (("_pre_action", robosuite_first), ("_post_action", post)):
             setattr(sim_env, name, timed(category, getattr(sim_env, name)))  # instance attributes: gone with the env
         rng = np.random.default_rng(seed)
-        env.reset(seed=seed)
-        step_randomly(env, rng, 20)
+        obs, _ = env.reset(seed=seed)
+        if scripted:
+            from .policies.scripted import scripted_policy
+
+            policy = scripted_policy(env)
+            policy.reset()
+            totals[SCRIPTED_POLICY] = 0
+            predict = timed(SCRIPTED_POLICY, policy.predict)
+
+            def run(count: int) -> None:
+                nonlocal obs
+                for _ in range(count):
+                    obs, _, terminated, truncated, _ = env.step(predict(obs)[0])
+                    if terminated or truncated:
+                        obs, _ = env.reset()
+                        policy.reset()
+
+        else:
+
+            def run(count: int) -> None:
+                step_randomly(env, rng, count)
+
+        run(20)
         for key in totals:
             totals[key] = 0
         start = clock()
-        step_randomly(env, rng, steps)
-        total = clock() - start
+        run(steps)
+        total = clock() - start - totals.pop(SCRIPTED_POLICY, 0)
         env.close()
     finally:
         for owner, name, original in reversed(restore):
@@ -498,12 +524,13 @@ def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) 
     return total / steps / 1e3, parts
 
 
-def run_profile(ids: Sequence[str] | None = None, steps: int = 300) -> str:
-    """Measure, print and return the policy-step profile of each id (default: PegInHole-v1, Wipe-v0, Door-v0)."""
+def run_profile(ids: Sequence[str] | None = None, steps: int = 300, scripted: bool = False) -> str:
+    """Measure, print and return the policy-step profile of each id (default: PegInHole-v1, Wipe-v0, Door-v0), under
+    random actions or, with ``scripted``, each id's scripted baseline."""
     import os
 
     ids = list(ids or ("impedance_gym/PegInHole-v1", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0"))
-    results = {env_id: policy_step_profile(env_id, steps) for env_id in ids}
+    results = {env_id: policy_step_profile(env_id, steps, scripted=scripted) for env_id in ids}
     names = list(next(iter(results.values()))[1])
     lines = ["| part | " + " | ".join(f"{env_id.split('/')[-1]} (µs, share)" for env_id in ids) + " |",
              "|---|" + "---:|" * len(ids)]  # fmt: skip
@@ -512,7 +539,8 @@ def run_profile(ids: Sequence[str] | None = None, steps: int = 300) -> str:
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines.append("| **policy step** | " + " | ".join(f"**{total:.0f}**" for total, _ in results.values()) + " |")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"CPU per policy step by part (default kwargs, random actions, {steps} steps after 20, exclusive CPU "
+    actions = "the scripted baseline, its own CPU left out" if scripted else "random actions"
+    print(f"CPU per policy step by part (default kwargs, {actions}, {steps} steps after 20, exclusive CPU "
           f"time per category; timers add about 1 µs per timed call). Load average {load:.2f}.")  # fmt: skip
     table = "\n".join(lines)
     print(table)

@@ -168,7 +168,7 @@ def _bench(args: argparse.Namespace) -> int:
         bad = sum(c.crashes + c.non_finite_obs for c in counts.values())
         return 1 if bad else 0
     if args.profile:
-        run_profile(ids=args.ids, steps=args.steps if args.steps != 100 else 300)
+        run_profile(ids=args.ids, steps=args.steps if args.steps != 100 else 300, scripted=args.scripted)
         return 0
     everything = not (args.controller or args.envs or args.train or args.vector)
     if args.learner:  # not part of "everything": it takes minutes (sbx compiles its updates)
@@ -786,6 +786,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="instead: where a policy step's CPU goes (physics, the law, robosuite, the env's parts), per id "
         "(default: PegInHole-v1, Wipe-v0, Door-v0; --steps, default 300)",
+    )
+    bench.add_argument(
+        "--scripted",
+        action="store_true",
+        help="--profile: step each id under its scripted baseline (its card's policy) instead of random actions; "
+        "the policy's own CPU is left out",
     )
     bench.add_argument("--num-envs", type=int, default=256, help="--vector: bodies in the batch (default: %(default)s)")
     bench.add_argument(
