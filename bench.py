@@ -320,16 +320,16 @@ def env_throughput(
             if model == "mujoco" and not _is_unit_mass(env_id):
                 raw = _raw_name(_scene_name(env_id))
                 steppers[raw], resets[raw] = _raw_scene(env, steps, REPLAY_SEED)
-        if env_id in stock:
-            stock = _stock_env(stock[env_id])
-            stock.reset()
-            keep.append(stock)
-            low, high = stock.action_spec
+        if env_id in stock:  # (the env is stock_env: ``stock`` stays the id -> task mapping for the next ids)
+            stock_env = _stock_env(stock[env_id])
+            stock_env.reset()
+            keep.append(stock_env)
+            low, high = stock_env.action_spec
             name = f"robosuite {stock[env_id]} (OSC_POSE, variable)"
-            steppers[name] = _stepper(stock, rng, low, high)
-            resets[name] = stock.reset
-            steppers[_raw_name(f"robosuite {stock[env_id]}")] = _raw_policy_step(stock)
-            resets[_raw_name(f"robosuite {stock[env_id]}")] = stock.reset
+            steppers[name] = _stepper(stock_env, rng, low, high)
+            resets[name] = stock_env.reset
+            steppers[_raw_name(f"robosuite {stock[env_id]}")] = _raw_policy_step(stock_env)
+            resets[_raw_name(f"robosuite {stock[env_id]}")] = stock_env.reset
     rates: dict[str, list[float]] = {name: [] for name in steppers}
     cpu_rates: dict[str, list[float]] = {name: [] for name in steppers}
     for _ in range(rounds):  # interleaved, so load from other processes hits every row alike
