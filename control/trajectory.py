@@ -140,3 +140,11 @@ class CartesianSegment:
         sin, versine = math.sin(angle), 1.0 - math.cos(angle)
         rotation = self.start_rotation + sin * self.skew_start + versine * self.skew2_start
         return CartesianTarget(position[:3], rotation, twist[:6], acceleration[:6])
+
+    def sample_position(self, elapsed: float) -> np.ndarray:
+        """``sample(elapsed).position``, (3,) m, bit for bit (the same product), without the rest of the sample."""
+        if elapsed > self.duration * (1.0 + 1e-9):
+            weights = _HOLD_GOAL
+        else:
+            weights = np.array(_hermite_weights(elapsed, self.duration)).reshape(3, 4)
+        return weights.dot(self.sample_knots)[0, :3]

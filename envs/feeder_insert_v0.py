@@ -398,7 +398,7 @@ class FeederInsertEnv(PegInHoleEnv):
             envelope = raised_cosine_fade(t, self.disturbance_ramp)
             angle = 2.0 * math.pi * self.disturbance_freq * t + self.disturbance_phase
             self._applied = envelope * self.disturbance_amplitude * np.array([math.cos(angle), math.sin(angle), 0.0])
-            target, tip = self.arm.target.position, d.site_xpos[self.arm.site_id]
+            target, tip = self.arm.target_position, d.site_xpos[self.arm.site_id]
             self.tracking_error_step = max(self.tracking_error_step, math.hypot(target[0] - tip[0], target[1] - tip[1]))
         d.xfrc_applied[self.peg_body_id, :3] = self._applied
 

@@ -262,6 +262,14 @@ class ImpedanceArm:
             self._target = segment.sample(elapsed)
         return self._target
 
+    @property
+    def target_position(self) -> np.ndarray:
+        """``target.position``, sampled alone when the target has not been (a per-physics-step reader's cost)."""
+        if self._target is None and isinstance(self._target_at[0], CartesianSegment):
+            segment, elapsed = self._target_at
+            return segment.sample_position(elapsed)
+        return self.target.position
+
     def command(
         self,
         goal: np.ndarray | tuple[np.ndarray, np.ndarray],

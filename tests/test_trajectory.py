@@ -73,3 +73,13 @@ def test_cartesian_segment_angular_velocity_matches_rotation_derivative():
         )
     end = segment.sample(DURATION)
     np.testing.assert_allclose(so3_log(end.rotation @ goal_rotation.T), 0.0, atol=1e-12)
+
+
+def test_cartesian_sample_position_is_the_sample_s_position_bit_for_bit():
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        start_rotation, goal_rotation = so3_exp(rng.normal(size=3)), so3_exp(rng.normal(size=3))
+        segment = CartesianSegment(rng.normal(size=3), start_rotation, rng.normal(size=3), goal_rotation, DURATION,
+                                   rng.normal(size=6))  # fmt: skip
+        for t in (0.0, *rng.uniform(0.0, DURATION, 5), DURATION, 1.5 * DURATION):
+            np.testing.assert_array_equal(segment.sample_position(t), segment.sample(t).position)
