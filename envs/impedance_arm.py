@@ -565,10 +565,11 @@ class ImpedanceArm:
 
         After a policy step's first physics step, with the compiled step in use, the loop runs in
         :meth:`_CompiledStep.run` (one compiled call per physics step, no Python around it); a physics step it
-        cannot take (a failed factorisation, a non-finite torque) and the rest run here. With a wrench profile
-        (Python, called at each physics step) or a ``callback`` (a scene's per-physics-step work, called after
-        the torque is written to ``ctrl``, before ``mj_step2``, as robosuite's ``_pre_action`` would), each physics
-        step runs :meth:`compute_torque` here, which takes the compiled step all the same.
+        cannot take (a failed factorisation, a non-finite torque) and the rest run here. A wrench profile runs there
+        too once its compiled copy is verified (:meth:`set_external_wrench_profile`). With a profile in Python only,
+        or a ``callback`` (a scene's per-physics-step work, called after the torque is written to ``ctrl``, before
+        ``mj_step2``, as robosuite's ``_pre_action`` would), each physics step runs :meth:`compute_torque` here,
+        which takes the compiled step all the same.
         """
         m, d = self.model, self.data
         step1, step2, ctrl, index = mujoco.mj_step1, mujoco.mj_step2, d.ctrl, self._actuator_index
@@ -668,9 +669,9 @@ class ImpedanceArm:
 class _CompiledStep:
     """The Python path of :meth:`ImpedanceArm.compute_torque` after a policy step's first physics step, as one
     compiled call (:func:`~impedance_gym.envs.law_kernel.physics_step`): Cartesian space, the exact
-    ``mujoco`` model (or pinocchio's, computed in Python), F/T feedback without imperfections or none, any applied
-    wrench (the profile is evaluated in Python, the wrench written and accounted for in the compiled step), no
-    energy tank.
+    ``mujoco`` model (or pinocchio's, its calls made from Python), F/T feedback without imperfections or none, any
+    applied wrench (written and accounted for in the compiled step; a profile evaluated in Python before it, or its
+    compiled copy in the same call), no energy tank.
 
     Its first step is checked against the Python path at the same state, bit for bit; on any difference (another
     numpy build's BLAS, say) it turns itself off and the Python path runs on. A step whose factorisation fails or
@@ -807,10 +808,11 @@ class _CompiledStep:
 
     def run(self, arm: ImpedanceArm, count: int) -> tuple[int, bool]:
         """Up to ``count`` physics steps (``mj_step1``, the compiled step into the arm's ``ctrl``, ``mj_step2``),
-        the arm's state brought up to date at the end; not with a wrench profile (see
-        :meth:`ImpedanceArm.run_physics_steps`). Returns ``(done, pending)``: the physics steps taken,
+        the arm's state brought up to date at the end; a wrench profile only through its verified compiled copy
+        (:class:`CompiledProfile`), in the same call. Returns ``(done, pending)``: the physics steps taken,
         and whether ``mj_step1`` of one more has run whose torque the Python path must compute (its compiled step
-        failed: nothing of it was kept but the constant applied wrench, which the Python path writes again)."""
+        failed: nothing of it was kept but the applied wrench and the profile's records of that step, which the
+        Python path then takes as this step's, without calling the profile again)."""
         packed = self._packed
         if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
             self._pack(arm)
