@@ -213,7 +213,8 @@ def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Call
 
     The env is run once here (``reset(seed=0)``, random actions from ``seed``) while every physics step's ``ctrl``
     is recorded; the loop then sets that ``ctrl`` and calls ``mj_step`` on a copy of the env's MjData from the
-    same reset state. ``mj_step`` is ``mj_step1`` + ``mj_step2`` with the Euler integrator the scenes use, so the
+    same reset state (and each physics step's ``xfrc_applied``, for the tasks that apply a force of their own).
+    ``mj_step`` is ``mj_step1`` + ``mj_step2`` with the Euler integrator the scenes use, so the
     replay follows the env's own states (no feedback is needed). The ``ctrl`` writes (one per physics step) are
     counted in the loop's time, which makes the share of raw slightly optimistic (about 1 %).
     """
@@ -223,10 +224,12 @@ def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Call
     model = base.model
     substeps = round(base.sim_env.control_timestep / base.sim_env.model_timestep)
     recorded: list[np.ndarray] = []
+    applied: list[np.ndarray] = []
     original = mujoco.mj_step2
 
     def recording_step2(m, d) -> None:
         recorded.append(d.ctrl.copy())
+        applied.append(d.xfrc_applied.copy())
         original(m, d)
 
     rng = np.random.default_rng(seed)
@@ -243,6 +246,9 @@ def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Call
     finally:
         mujoco.mj_step2 = original
     controls = np.array(recorded)
+    # A task that applies a force of its own at every physics step (Polish-v0's spindle, FeederInsert-v0's tool
+    # vibration) writes xfrc_applied: replayed too, or the raw loop would not follow the env's trajectory.
+    forces = np.array(applied) if any(row.any() for row in applied) else None
     physics = mujoco.MjData(model)
     position = [0]
 
@@ -253,9 +259,16 @@ def _raw_scene(env, steps: int, seed: int = 0) -> tuple[Callable[[], None], Call
 
     def step() -> None:
         ctrl, i = physics.ctrl, position[0]
-        for row in controls[i : i + substeps]:
-            ctrl[:] = row
-            mujoco.mj_step(model, physics)
+        if forces is None:
+            for row in controls[i : i + substeps]:
+                ctrl[:] = row
+                mujoco.mj_step(model, physics)
+        else:
+            xfrc = physics.xfrc_applied
+            for row, force in zip(controls[i : i + substeps], forces[i : i + substeps], strict=True):
+                ctrl[:] = row
+                xfrc[:] = force
+                mujoco.mj_step(model, physics)
         position[0] = i + substeps if i + substeps < len(controls) else 0
 
     return step, reset
@@ -307,16 +320,16 @@ def env_throughput(
             if model == "mujoco" and not _is_unit_mass(env_id):
                 raw = _raw_name(_scene_name(env_id))
                 steppers[raw], resets[raw] = _raw_scene(env, steps, REPLAY_SEED)
-        if env_id in stock:
-            stock = _stock_env(stock[env_id])
-            stock.reset()
-            keep.append(stock)
-            low, high = stock.action_spec
+        if env_id in stock:  # (the env is stock_env: ``stock`` stays the id -> task mapping for the next ids)
+            stock_env = _stock_env(stock[env_id])
+            stock_env.reset()
+            keep.append(stock_env)
+            low, high = stock_env.action_spec
             name = f"robosuite {stock[env_id]} (OSC_POSE, variable)"
-            steppers[name] = _stepper(stock, rng, low, high)
-            resets[name] = stock.reset
-            steppers[_raw_name(f"robosuite {stock[env_id]}")] = _raw_policy_step(stock)
-            resets[_raw_name(f"robosuite {stock[env_id]}")] = stock.reset
+            steppers[name] = _stepper(stock_env, rng, low, high)
+            resets[name] = stock_env.reset
+            steppers[_raw_name(f"robosuite {stock[env_id]}")] = _raw_policy_step(stock_env)
+            resets[_raw_name(f"robosuite {stock[env_id]}")] = stock_env.reset
     rates: dict[str, list[float]] = {name: [] for name in steppers}
     cpu_rates: dict[str, list[float]] = {name: [] for name in steppers}
     for _ in range(rounds):  # interleaved, so load from other processes hits every row alike
@@ -394,12 +407,17 @@ PROFILE_CATEGORIES = (
     "env: reward terms and task checks",
     "env: inertia scale",
 )
+SCRIPTED_POLICY = "the scripted baseline's predict (not the env's)"
+"""``bench --profile --scripted``: the category timing the policy's own CPU, left out of the policy step."""
 
 
-def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) -> tuple[float, dict[str, float]]:
-    """CPU time of one policy step of ``gym.make(env_id, **kwargs)`` (random actions from ``seed``, after 20
-    warm-up steps), µs, and its exclusive part per :data:`PROFILE_CATEGORIES` (the rest is ``"glue"``: the
-    wrappers, gymnasium and the lines between), µs per policy step.
+def policy_step_profile(
+    env_id: str, steps: int = 300, seed: int = 0, scripted: bool = False, **kwargs
+) -> tuple[float, dict[str, float]]:
+    """CPU time of one policy step of ``gym.make(env_id, **kwargs)`` (random actions from ``seed``, or with
+    ``scripted`` the id's scripted baseline, ``policies.scripted.scripted_policy``; after 20 warm-up steps), µs, and
+    its exclusive part per :data:`PROFILE_CATEGORIES` (the rest is ``"glue"``: the wrappers, gymnasium and the lines
+    between), µs per policy step. Under ``scripted`` the policy's own CPU (:data:`SCRIPTED_POLICY`) is left out.
 
     Each category's calls are wrapped with a CPU timer (``time.process_time_ns``) that leaves out the calls it
     makes to another category, so the parts add up to the total. The timers themselves cost about 1 µs per call
@@ -466,13 +484,34 @@ def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) 
         for name, category in (("_pre_action", robosuite_first), ("_post_action", post)):
             setattr(sim_env, name, timed(category, getattr(sim_env, name)))  # instance attributes: gone with the env
         rng = np.random.default_rng(seed)
-        env.reset(seed=seed)
-        step_randomly(env, rng, 20)
+        obs, _ = env.reset(seed=seed)
+        if scripted:
+            from .policies.scripted import scripted_policy
+
+            policy = scripted_policy(env)
+            policy.reset()
+            totals[SCRIPTED_POLICY] = 0
+            predict = timed(SCRIPTED_POLICY, policy.predict)
+
+            def run(count: int) -> None:
+                nonlocal obs
+                for _ in range(count):
+                    obs, _, terminated, truncated, _ = env.step(predict(obs)[0])
+                    if terminated or truncated:
+                        obs, _ = env.reset()
+                        policy.reset()
+
+        else:
+
+            def run(count: int) -> None:
+                step_randomly(env, rng, count)
+
+        run(20)
         for key in totals:
             totals[key] = 0
         start = clock()
-        step_randomly(env, rng, steps)
-        total = clock() - start
+        run(steps)
+        total = clock() - start - totals.pop(SCRIPTED_POLICY, 0)
         env.close()
     finally:
         for owner, name, original in reversed(restore):
@@ -485,12 +524,13 @@ def policy_step_profile(env_id: str, steps: int = 300, seed: int = 0, **kwargs) 
     return total / steps / 1e3, parts
 
 
-def run_profile(ids: Sequence[str] | None = None, steps: int = 300) -> str:
-    """Measure, print and return the policy-step profile of each id (default: PegInHole-v1, Wipe-v0, Door-v0)."""
+def run_profile(ids: Sequence[str] | None = None, steps: int = 300, scripted: bool = False) -> str:
+    """Measure, print and return the policy-step profile of each id (default: PegInHole-v1, Wipe-v0, Door-v0), under
+    random actions or, with ``scripted``, each id's scripted baseline."""
     import os
 
     ids = list(ids or ("impedance_gym/PegInHole-v1", "impedance_gym/Wipe-v0", "impedance_gym/Door-v0"))
-    results = {env_id: policy_step_profile(env_id, steps) for env_id in ids}
+    results = {env_id: policy_step_profile(env_id, steps, scripted=scripted) for env_id in ids}
     names = list(next(iter(results.values()))[1])
     lines = ["| part | " + " | ".join(f"{env_id.split('/')[-1]} (µs, share)" for env_id in ids) + " |",
              "|---|" + "---:|" * len(ids)]  # fmt: skip
@@ -499,7 +539,8 @@ def run_profile(ids: Sequence[str] | None = None, steps: int = 300) -> str:
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines.append("| **policy step** | " + " | ".join(f"**{total:.0f}**" for total, _ in results.values()) + " |")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"CPU per policy step by part (default kwargs, random actions, {steps} steps after 20, exclusive CPU "
+    actions = "the scripted baseline, its own CPU left out" if scripted else "random actions"
+    print(f"CPU per policy step by part (default kwargs, {actions}, {steps} steps after 20, exclusive CPU "
           f"time per category; timers add about 1 µs per timed call). Load average {load:.2f}.")  # fmt: skip
     table = "\n".join(lines)
     print(table)

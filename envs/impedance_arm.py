@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Literal
+from typing import Literal, Protocol
 
 import mujoco
 import numpy as np
@@ -184,6 +184,7 @@ class ImpedanceArm:
         self.external_wrench: np.ndarray | None = None  # what the next physics step applies: user's + profile's
         self.user_wrench: np.ndarray | None = None  # set_external_wrench's
         self._wrench_profile: Callable[[float], np.ndarray] | None = None
+        self._compiled_profile = None  # set_external_wrench_profile's ``compiled``
         self.tank = EnergyTank(config.tank_capacity) if config.passivity == "tank" else None
         # Read at every physics step: views and flags fetched once (MjData attribute lookups are not free).
         self._cartesian = config.space == "cartesian"
@@ -245,7 +246,7 @@ class ImpedanceArm:
         # The tank's observer: (V, e) at the last booked instant and the feedback the law used since, (d,).
         self._observed: tuple[float, np.ndarray] | None = None
         self._port = np.zeros(self.gain_dim)
-        self._wrench_profile = None
+        self._wrench_profile = self._compiled_profile = None
         self.set_external_wrench(None)
         self.set_external_joint_torque(None)
         self.unstable = False
@@ -266,6 +267,14 @@ class ImpedanceArm:
             segment, elapsed = self._target_at
             self._target = segment.sample(elapsed)
         return self._target
+
+    @property
+    def target_position(self) -> np.ndarray:
+        """``target.position``, sampled alone when the target has not been (a per-physics-step reader's cost)."""
+        if self._target is None and isinstance(self._target_at[0], CartesianSegment):
+            segment, elapsed = self._target_at
+            return segment.sample_position(elapsed)
+        return self.target.position
 
     def command(
         self,
@@ -461,25 +470,50 @@ class ImpedanceArm:
         self.data.xfrc_applied[self.tool_body_id] = 0.0
         self._apply_external_wrench()
 
-    def set_external_wrench_profile(self, profile: Callable[[float], np.ndarray] | None) -> None:
+    def set_external_wrench_profile(
+        self, profile: Callable[[float], np.ndarray] | None, compiled: CompiledProfile | None = None
+    ) -> None:
         """Apply a world-frame wrench that changes at every physics step: ``profile(t)`` (t the simulation time, s)
         gives the [force (N); torque (N·m)] (6,) the next physics step applies at the end effector, beyond the
         wrist sensor (as :meth:`set_external_wrench`); None clears it. The profile is not validated per step:
-        it must return finite (6,) arrays. While set, the law runs on its Python path (as with any applied
-        wrench). A wrench of :meth:`set_external_wrench` adds to it; :meth:`reset` clears both."""
+        it must return finite (6,) arrays. It is called once per physics step, after ``mj_step1``, before the law
+        (it may read the arm's ``substep``, ``segment`` and the ``external_wrench`` of the last physics step). A
+        wrench of :meth:`set_external_wrench` adds to it; :meth:`reset` clears both.
+
+        ``compiled``: the same profile compiled (:class:`CompiledProfile`), which the compiled loop of
+        :meth:`run_physics_steps` then runs instead, once a physics step of it has been checked against ``profile``
+        bit for bit (every number and record; on a difference it is never used)."""
         self._wrench_profile = profile
+        self._compiled_profile = compiled if profile is not None else None
         self.data.xfrc_applied[self.tool_body_id] = 0.0
         self._apply_external_wrench()
 
     def _apply_external_wrench(self) -> None:
+        self._next_external_wrench()
+        if self.external_wrench is not None:
+            self._write_external_wrench()
+
+    def _next_external_wrench(self) -> None:
+        """``external_wrench`` for this physics step: the profile's at the data's time (it sees the last one's),
+        plus the user's; None if neither is set."""
         profile, user = self._wrench_profile, self.user_wrench
         if profile is None:
             self.external_wrench = user
         else:
+            compiled = self._compiled_profile
+            # The compiled profile is checked once, at a physics step within a segment (at its start the target is
+            # the knot itself), with the compiled law in use: at the same state, before the profile runs for real.
+            check = compiled is not None and not compiled.verified and self.substep > 0 and self._compiled is not None
+            expected = compiled.evaluate(self) if check else None
             wrench = profile(float(self.data.time))
             self.external_wrench = wrench if user is None else wrench + user
-        if self.external_wrench is None:
-            return
+            if check:
+                compiled.confirm(self, expected)
+                if not compiled.verified:
+                    self._compiled_profile = None  # another BLAS or libm: the Python profile from now on
+
+    def _write_external_wrench(self) -> None:
+        """``external_wrench`` into ``xfrc_applied`` of the tool body (the compiled step writes the same)."""
         d, body = self.data, self.tool_body_id
         force, torque = self.external_wrench[:3], self.external_wrench[3:]
         # xfrc_applied acts at the body's centre of mass: move the torque there.
@@ -534,30 +568,42 @@ class ImpedanceArm:
         self.tau_cmd, self.tau_applied = tau, clipped_tau
         return clipped
 
-    def run_physics_steps(self, count: int) -> None:
+    def run_physics_steps(self, count: int, callback: Callable[[], None] | None = None) -> None:
         """``count`` physics steps of the lite loop (:func:`~impedance_gym.envs.robosuite_adapter.policy_step`):
         ``mj_step1``, :meth:`compute_torque` into the arm's actuators' ``ctrl``, ``mj_step2``, each.
 
         After a policy step's first physics step, with the compiled step in use, the loop runs in
         :meth:`_CompiledStep.run` (one compiled call per physics step, no Python around it); a physics step it
-        cannot take (a failed factorisation, a non-finite torque) and the rest run here.
+        cannot take (a failed factorisation, a non-finite torque) and the rest run here. A wrench profile runs there
+        too once its compiled copy is verified (:meth:`set_external_wrench_profile`). With a profile in Python only,
+        or a ``callback`` (a scene's per-physics-step work, called after the torque is written to ``ctrl``, before
+        ``mj_step2``, as robosuite's ``_pre_action`` would), each physics step runs :meth:`compute_torque` here,
+        which takes the compiled step all the same.
         """
         m, d = self.model, self.data
         step1, step2, ctrl, index = mujoco.mj_step1, mujoco.mj_step2, d.ctrl, self._actuator_index
         compiled = self._compiled
+        profile = self._compiled_profile
         if (
-            compiled is not None and compiled.verified and self.substep and self.external_wrench is None
-            and self.tank is None
+            compiled is not None and compiled.verified and self.substep and self.tank is None and callback is None
+            and (self._wrench_profile is None or (profile is not None and profile.verified))
         ):  # fmt: skip
             done, pending = compiled.run(self, count)
-            if pending:  # mj_step1 of the next physics step has run
-                ctrl[index] = self.compute_torque()
+            if pending:  # mj_step1 of the next physics step has run (and the constant wrench is written)
+                ctrl[index] = self._physics_step_torque()
                 step2(m, d)
                 done += 1
             count -= done
+        if callback is None:
+            for _ in range(count):
+                step1(m, d)
+                ctrl[index] = self.compute_torque()
+                step2(m, d)
+            return
         for _ in range(count):
             step1(m, d)
             ctrl[index] = self.compute_torque()
+            callback()
             step2(m, d)
 
     def compute_torque(self) -> np.ndarray:
@@ -569,13 +615,19 @@ class ImpedanceArm:
         law runs as its compiled copy (:mod:`~impedance_gym.envs.law_kernel`), which defers to the
         reference law wherever that handles a special case.
         """
+        if self.external_wrench is not None:  # set (a profile or the user's): this physics step's
+            self._next_external_wrench()
+        return self._physics_step_torque()
+
+    def _physics_step_torque(self) -> np.ndarray:
+        """:meth:`compute_torque` once this physics step's ``external_wrench`` is known (it is written here)."""
         compiled = self._compiled
-        if compiled is not None and self.substep and self.external_wrench is None and self.tank is None:
+        if compiled is not None and self.substep and self.tank is None:
             tau = compiled.step(self)
             if tau is not None:
                 return tau
         if self.external_wrench is not None:
-            self._apply_external_wrench()
+            self._write_external_wrench()
         if self.substep:  # cfrc_ext holds the last physics step's forces: at substep 0, the previous segment's
             self.record_contact_force()
         q = self._qpos[self._qpos_index]
@@ -636,7 +688,9 @@ class ImpedanceArm:
 class _CompiledStep:
     """The Python path of :meth:`ImpedanceArm.compute_torque` after a policy step's first physics step, as one
     compiled call (:func:`~impedance_gym.envs.law_kernel.physics_step`): Cartesian space, the exact
-    ``mujoco`` model, F/T feedback without imperfections or none, no applied wrench, no energy tank.
+    ``mujoco`` model (or pinocchio's, its calls made from Python), F/T feedback without imperfections or none, any
+    applied wrench (written and accounted for in the compiled step; a profile evaluated in Python before it, or its
+    compiled copy in the same call), no energy tank.
 
     Its first step is checked against the Python path at the same state, bit for bit; on any difference (another
     numpy build's BLAS, say) it turns itself off and the Python path runs on. A step whose factorisation fails or
@@ -650,6 +704,7 @@ class _CompiledStep:
         dims = np.zeros(law_kernel.DIM_SIZE, dtype=np.int64)
         dims[: law_kernel.DIM_SITE] = (m.nq, m.nv, m.nM, m.nbody, m.nsite, m.nsensordata)
         dims[law_kernel.DIM_SITE], dims[law_kernel.DIM_SITE_BODY] = site, m.site_bodyid[site]
+        dims[law_kernel.DIM_TOOL_BODY] = arm.tool_body_id
         consts = np.zeros(law_kernel.consts_size(arm.n))
         n = arm.n
         consts[:n], consts[n : 2 * n] = arm.torque_low, arm.torque_high
@@ -669,27 +724,38 @@ class _CompiledStep:
             dims[law_kernel.DIM_FEEDBACK] = law_kernel.FEEDBACK_NONE
         consts[3 * n : 4 * n] = arm.dynamics._friction_velocity
         buffers = (d.qpos, d.qvel, d.qM, d.qfrc_bias, d.qfrc_passive, d.site_xpos, d.site_xmat, d.sensordata,
-                   d.cfrc_ext, d.xmat, d.xpos)  # fmt: skip
+                   d.cfrc_ext, d.xmat, d.xpos, d.xipos, d.xfrc_applied)  # fmt: skip
         self._buffers = buffers  # the views stay alive with their addresses
         pointers = [m._address, d._address] + [b.ctypes.data for b in buffers]
         tools = np.asarray(arm.tool_body_ids, dtype=np.int64)
         self.layout = np.concatenate(
             (functions, pointers, dims, [n, len(tools)], arm.qpos_ids, arm.dof_ids, tools)
         ).astype(np.int64)
-        self.values = np.concatenate((consts, np.zeros(law_kernel.params_size(n))))
-        self.params = self.values[len(consts) :]
+        self.values = np.concatenate((consts, np.zeros(law_kernel.params_size(n) + law_kernel.APPLIED_SIZE)))
+        self.params = self.values[len(consts) : len(consts) + law_kernel.params_size(n)]
+        self.applied = self.values[len(consts) + law_kernel.params_size(n) :]  # flag, wrench
         self.work = np.empty(m.nv * m.nv + 12 * m.nv)
         self.contact = np.zeros(3)
         self._packed: tuple = (None, None, None)
         self.verified = False
         # The pinocchio model portion runs in Python (pinocchio's own calls); the rest of the step is compiled.
         self.external_model = type(arm.dynamics) is not MujocoArmModel
+        # PinocchioArm itself (not a PerturbedArmModel around it): its raw outputs go to the compiled step.
+        self.pinocchio = arm.dynamics if type(arm.dynamics).__name__ == "PinocchioArm" else None
+        if self.pinocchio is not None:
+            self.armature_damping = np.concatenate((self.pinocchio.armature, self.pinocchio.damping))
 
     def _call(self, arm: ImpedanceArm, elapsed: float, out: np.ndarray) -> tuple[int, bool]:
         """The compiled step at ``elapsed`` into ``out``: (status, clipped), as :func:`law_kernel.physics_step`."""
         if not self.external_model:
             return law_kernel.physics_step(self.layout, self.values, elapsed, self.contact, self.work, out)
         q, qd = arm._qpos[arm._qpos_index], arm._qvel[arm._dof_index]
+        if self.pinocchio is not None:  # pinocchio's seven calls here, its numpy steps compiled
+            upper, nle, jacobian, position, rotation, accel = self.pinocchio.raw_terms(q, qd)
+            return law_kernel.law_step_with_pinocchio(
+                self.layout, self.values, q, qd, upper, nle, jacobian, position, rotation, accel,
+                self.armature_damping, elapsed, self.contact, out,
+            )  # fmt: skip
         try:
             terms, kinematics = arm.dynamics.compute(q, qd)
         except (ValueError, np.linalg.LinAlgError):  # the Python path meets (and handles) the same
@@ -727,13 +793,22 @@ class _CompiledStep:
         p[164 + 2 * n : 164 + 3 * n] = posture.damping
         self._packed = (segment, gains, posture)
 
+    def _set_applied(self, wrench: np.ndarray | None) -> None:
+        applied = self.applied
+        if wrench is None:
+            applied[0] = 0.0
+        else:
+            applied[0], applied[1:] = 1.0, wrench
+
     def step(self, arm: ImpedanceArm) -> np.ndarray | None:
-        """One physics step (substep > 0); None if the Python path must run it (nothing changed then)."""
+        """One physics step (substep > 0) once its ``external_wrench`` is known; None if the Python path must run
+        it (nothing changed then but the applied wrench, which the Python path writes again, the same)."""
         packed = self._packed
         if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
             self._pack(arm)
         if not self.verified:
             return self._verify(arm)
+        self._set_applied(arm.external_wrench)
         n = arm.n
         contact = self.contact
         contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
@@ -752,15 +827,18 @@ class _CompiledStep:
 
     def run(self, arm: ImpedanceArm, count: int) -> tuple[int, bool]:
         """Up to ``count`` physics steps (``mj_step1``, the compiled step into the arm's ``ctrl``, ``mj_step2``),
-        the arm's state brought up to date at the end. Returns ``(done, pending)``: the physics steps taken,
+        the arm's state brought up to date at the end; a wrench profile only through its verified compiled copy
+        (:class:`CompiledProfile`), in the same call. Returns ``(done, pending)``: the physics steps taken,
         and whether ``mj_step1`` of one more has run whose torque the Python path must compute (its compiled step
-        failed: nothing of it was kept)."""
+        failed: nothing of it was kept but the applied wrench and the profile's records of that step, which the
+        Python path then takes as this step's, without calling the profile again)."""
         packed = self._packed
         if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
             self._pack(arm)
         m, d, n = arm.model, arm.data, arm.n
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         layout, values, work, contact = self.layout, self.values, self.work, self.contact
+        self._set_applied(arm.external_wrench)  # the user's (constant), or the profile's at the last physics step
         if self.external_model:
             call = self._call
 
@@ -768,13 +846,24 @@ class _CompiledStep:
                 return call(arm, elapsed, out)
         else:
             physics_step = law_kernel.physics_step
+        profile = arm._compiled_profile if arm._wrench_profile is not None else None
+        if profile is not None:
+            extra, evaluate, fused = profile.begin(arm, count), profile.evaluate_kernel, profile.kernel
+            if self.external_model:
+                fused = None
         contact[0], contact[1], contact[2] = arm.peak_contact_force, arm._contact_force_sum, arm._contact_force_count
         out = np.empty(2 * n + 6)
         ctrl, index, torque = d.ctrl, arm._actuator_index, out[n : 2 * n]
         substep, dt, clipped_steps, done, pending = arm.substep, arm.dt, 0, 0, False
         for _ in range(count):
             step1(m, d)
-            status, clipped = physics_step(layout, values, substep * dt, contact, work, out)
+            if profile is None:
+                status, clipped = physics_step(layout, values, substep * dt, contact, work, out)
+            elif fused is not None:
+                status, clipped = fused(layout, values, *extra, d.time, substep * dt, contact, work, out)
+            else:
+                evaluate(layout, values, *extra, d.time, substep * dt)
+                status, clipped = physics_step(layout, values, substep * dt, contact, work, out)
             if status != OK:
                 pending = True
                 break
@@ -790,7 +879,16 @@ class _CompiledStep:
             arm.substep = substep
             arm.clipped_steps += clipped_steps
             arm.tau_cmd, arm.tau_applied, arm.wrench_feedback = out[:n], out[n : 2 * n], out[2 * n :]
+        if profile is not None:  # the profile's records and state, and the wrench of the last step evaluated
+            profile.end(arm)
+            arm.external_wrench = self.applied[1:].copy()
         return done, pending
+
+    def ensure_packed(self, arm: ImpedanceArm) -> None:
+        """``params`` up to date with the arm's segment, gains and posture."""
+        packed = self._packed
+        if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
+            self._pack(arm)
 
     _STATE = ("substep", "peak_contact_force", "_contact_force_sum", "_contact_force_count", "clipped_steps",
               "_target_at", "_target", "tau_cmd", "tau_applied", "wrench_feedback", "unstable")  # fmt: skip
@@ -805,19 +903,49 @@ class _CompiledStep:
             self.verified = False
             return None
         mine = [np.copy(getattr(arm, name)) for name in self._RESULT]
+        xfrc = arm.data.xfrc_applied[arm.tool_body_id]
+        mine_xfrc = xfrc.copy()  # what the compiled step wrote (an applied wrench), or what was there
         for name, value in zip(self._STATE, saved, strict=True):
             setattr(arm, name, value)
         compiled, arm._compiled = arm._compiled, None
         try:
-            arm.compute_torque()
+            arm._physics_step_torque()  # this physics step's wrench is known: the profile is not called again
         finally:
             arm._compiled = compiled
         same = all(np.array_equal(a, getattr(arm, b)) for a, b in zip(mine, self._RESULT, strict=True))
+        same = same and np.array_equal(mine_xfrc, xfrc)
         for name, value in zip(self._STATE, saved, strict=True):
             setattr(arm, name, value)
         if not same:
             arm._compiled = None  # another BLAS or libm: the Python path from now on
         return None
+
+
+class CompiledProfile(Protocol):
+    """A wrench profile compiled (:meth:`ImpedanceArm.set_external_wrench_profile`'s ``compiled``): e.g.
+    :class:`~impedance_gym.envs.polish_v0.CompiledSpindle`.
+
+    ``kernel(layout, values, *extra, time, elapsed, contact, work, out)`` evaluates the profile (the user's wrench
+    added) into the applied-wrench block of ``values`` and runs :func:`~impedance_gym.envs.law_kernel.physics_step`;
+    ``evaluate_kernel(layout, values, *extra, time, elapsed)`` evaluates it alone (``layout``, ``values`` those of
+    :class:`_CompiledStep`; ``time`` the simulation time and ``elapsed`` the time into the segment, s).
+    """
+
+    verified: bool
+    kernel: Callable[..., tuple[int, bool]]
+    evaluate_kernel: Callable[..., None]
+
+    def begin(self, arm: ImpedanceArm, count: int) -> tuple:
+        """Load the profile's state before up to ``count`` physics steps; returns the kernels' ``extra``."""
+
+    def end(self, arm: ImpedanceArm) -> None:
+        """Hand the state and the records of the physics steps run since :meth:`begin` back to the profile's owner."""
+
+    def evaluate(self, arm: ImpedanceArm) -> object:
+        """The compiled evaluation at the arm's state (after ``mj_step1``), kept aside: no effect on the owner."""
+
+    def confirm(self, arm: ImpedanceArm, expected: object) -> None:
+        """After the Python profile ran at the same state: ``verified`` if it gave exactly ``expected``."""
 
 
 def _as_slice(ids: np.ndarray) -> slice | np.ndarray:
