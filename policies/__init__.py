@@ -16,6 +16,7 @@ from .artifacts import AgentSpec, MissingCheckpointError
 from .fixed_gains import FixedGainsPolicy, FixedGainsWrapper, gain_overrides
 from .residual import ResidualWrapper
 from .rollout import EpisodeRecord, EpisodeStats, episode_seed, rollout, run_episode, run_episodes
+from .sbx_artifact import InvalidAgentFileError
 from .schedules import PhaseGains, PhaseSchedule, ScheduledPolicy, ScheduleParams, hand_schedule
 from .scripted import (
     NoScriptedPolicyError,
@@ -31,6 +32,7 @@ __all__ = [
     "EpisodeStats",
     "FixedGainsPolicy",
     "FixedGainsWrapper",
+    "InvalidAgentFileError",
     "MissingCheckpointError",
     "NoScriptedPolicyError",
     "PhaseGains",

@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from .artifacts import (
+    SBX_ALGOS,
     AgentSpec,
     MissingCheckpointError,
     algo_class,
@@ -26,6 +27,7 @@ from .artifacts import (
     pretrained_root,
     read_snapshot,
 )
+from .sbx_artifact import load_sbx_policy
 
 SNAPSHOT_DIRS = {"best": "best", "final": "final", "last": "checkpoints"}
 """``snapshot`` argument of :func:`load` for a run directory -> its folder."""
@@ -149,6 +151,8 @@ def load(
     Raises:
         AgentNotFoundError: no such shipped agent and no such folder (a FileNotFoundError; the path is in the message).
         MissingCheckpointError: the folder lacks ``config.yaml``, the snapshot or its model file (a FileNotFoundError).
+        InvalidAgentFileError: an exported sbx agent whose ``model.zip`` is corrupt or not
+            :mod:`~impedance_gym.policies.sbx_artifact`'s format (a ValueError).
     """
     config_path, model_path, normalizer_path = _resolve(name_or_path, snapshot)
     config = AgentSpec.read(config_path)
@@ -156,7 +160,11 @@ def load(
         raise MissingCheckpointError("missing model file", model_path)
     if normalizer_path is not None and not normalizer_path.is_file():
         raise MissingCheckpointError("missing normalisation file", normalizer_path)
-    model = algo_class(config.algo).load(model_path, device=device, custom_objects=dict(custom_objects or {}))
+    if config.algo in SBX_ALGOS and model_path.parent == config_path.parent:
+        # an exported sbx agent: plain arrays (policies.sbx_artifact), not SB3's pickles of venv paths
+        model = load_sbx_policy(model_path, config.algo)
+    else:  # SB3's zips, and an sbx run directory's snapshots (they resume, in the venv that wrote them)
+        model = algo_class(config.algo).load(model_path, device=device, custom_objects=dict(custom_objects or {}))
     normalizer = None
     if normalizer_path is not None:
         with open(normalizer_path, "rb") as handle:

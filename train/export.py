@@ -3,7 +3,8 @@
 An exported agent folder holds::
 
     model.zip           the policy (the run's best snapshot by default), without its optimisers' moments
-                        (for acting, not for resuming: a third to half the size)
+                        (for acting, not for resuming: a third to half the size); for sbx, the networks'
+                        arrays and policy_kwargs only (policies.sbx_artifact: no pickle, no paths)
     vecnormalize.pkl    its observation normalisation (only if the run normalised)
     config.yaml         the run's full configuration
     command.txt         the command(s) that made it
@@ -25,7 +26,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..policies.artifacts import algo_class, pretrained_root, read_snapshot
+from ..policies.artifacts import SBX_ALGOS, algo_class, pretrained_root, read_snapshot
+from ..policies.sbx_artifact import save_sbx_policy
 from .config import read_config
 from .exceptions import MissingCheckpointError, TrainingError
 from .run import RunLayout
@@ -109,8 +111,13 @@ def plot_learning_curve(run_dir: Path | str, png: Path | str, window: int = 20) 
 def save_for_acting(algo: str, source: Path, dest: Path) -> None:
     """Save the model in ``source`` as ``dest`` with its optimisers' per-parameter state (Adam's moments) cleared.
 
-    Predictions are unchanged (the parameters are the same); SB3's ``load`` still finds every optimiser.
+    Predictions are unchanged (the parameters are the same); SB3's ``load`` still finds every optimiser. An sbx
+    algorithm is written instead as plain arrays (:func:`~impedance_gym.policies.sbx_artifact.save_sbx_policy`):
+    SB3's zip of it pickles code objects by their absolute venv paths and loads nowhere else.
     """
+    if algo in SBX_ALGOS:
+        save_sbx_policy(algo_class(algo).load(source), algo, dest)
+        return
     model = algo_class(algo).load(source, device="cpu")
     for name in model._get_torch_save_params()[0]:
         holder = model
