@@ -29,24 +29,38 @@ class ShapingError(ImpedanceGymError, ValueError):
 
 
 class SuccessBonus(gym.Wrapper):
-    """Add ``bonus`` to the reward of the step on which ``info["is_success"]`` first becomes True in an episode.
+    """Add ``bonus`` to the reward of the step on which ``info["is_success"]`` first becomes True in an episode,
+    and, with ``hold_rate``, ``hold_rate * min(info["hold_time"] / hold_time, 1)`` on every step.
+
+    The hold term is dense credit for the press's continuous time in the force band (``info["hold_time"]``, s,
+    which the env resets when the force leaves the band), so a partial hold pays before a whole one is found:
+    per-step exploration noise cannot sustain the 10 steps of a different damping a whole hold needs.
 
     Args:
         env: an env whose ``info`` carries ``is_success`` (every impedance_gym task's).
         bonus: the one-off reward, finite and >= 0 (same unit as the env's reward).
+        hold_rate: reward per step at a full hold, finite and >= 0; > 0 needs an env with a ``hold_time``
+            attribute (s, the hold success asks for) and ``info["hold_time"]`` (UnitMass-v0/v1).
 
-    ``info["reward/success_bonus"]`` is the bonus paid on that step (0 on others).
+    ``info["reward/success_bonus"]`` and ``info["reward/hold"]`` are what was paid on the step.
 
     Raises:
-        ShapingError: ``bonus`` negative or not finite.
+        ShapingError: ``bonus`` or ``hold_rate`` negative or not finite, or ``hold_rate`` > 0 on an env without
+            ``hold_time``.
     """
 
-    def __init__(self, env: gym.Env, bonus: float = 20.0) -> None:
-        bonus = float(bonus)
-        if not (np.isfinite(bonus) and bonus >= 0.0):
-            raise ShapingError(f"bonus must be finite and >= 0, got {bonus!r}")
+    def __init__(self, env: gym.Env, bonus: float = 20.0, hold_rate: float = 0.0) -> None:
+        bonus, hold_rate = float(bonus), float(hold_rate)
+        for name, value in (("bonus", bonus), ("hold_rate", hold_rate)):
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ShapingError(f"{name} must be finite and >= 0, got {value!r}")
+        hold_needed = getattr(env.unwrapped, "hold_time", None)
+        if hold_rate > 0.0 and not (isinstance(hold_needed, float) and hold_needed > 0.0):
+            raise ShapingError(f"hold_rate > 0 needs an env with a hold_time (s); {env.unwrapped} has none")
         super().__init__(env)
         self.bonus = bonus
+        self.hold_rate = hold_rate
+        self._hold_needed = hold_needed
         self._paid = False
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
@@ -59,4 +73,8 @@ class SuccessBonus(gym.Wrapper):
         if not self._paid and bool(info.get("is_success", False)):
             self._paid, paid = True, self.bonus
         info["reward/success_bonus"] = paid
-        return obs, float(reward) + paid, terminated, truncated, info
+        hold = 0.0
+        if self.hold_rate > 0.0:
+            hold = self.hold_rate * min(float(info["hold_time"]) / self._hold_needed, 1.0)
+        info["reward/hold"] = hold
+        return obs, float(reward) + paid + hold, terminated, truncated, info

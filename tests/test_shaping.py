@@ -55,3 +55,22 @@ def test_a_bad_bonus_is_a_typed_error(bonus) -> None:
     with pytest.raises(ShapingError, match=r"^bonus must be finite and >= 0"):
         SuccessBonus(gym.make(UNIT_MASS_V1), bonus=bonus)
     assert issubclass(ShapingError, ValueError) and issubclass(ShapingError, ImpedanceGymError)
+
+
+def test_the_hold_term_pays_the_hold_fraction_every_step() -> None:
+    bare = gym.make(UNIT_MASS_V1, gains="variable_kd")
+    shaped = SuccessBonus(gym.make(UNIT_MASS_V1, gains="variable_kd"), bonus=0.0, hold_rate=0.5)
+    plain, _ = _episode(bare, ScheduledPolicy(bare, PhaseSchedule(bare, hand_schedule(bare))), seed=6)
+    rewards, infos = _episode(shaped, ScheduledPolicy(shaped, PhaseSchedule(shaped, hand_schedule(shaped))), seed=6)
+    hold = np.array([info["reward/hold"] for info in infos])
+    expected = 0.5 * np.minimum(np.array([info["hold_time"] for info in infos]) / 0.5, 1.0)  # hold_time 0.5 s
+    np.testing.assert_allclose(hold, expected, rtol=0, atol=1e-12)
+    assert hold.max() == 0.5 and hold[0] == 0.0  # a whole hold pays the rate; free motion nothing
+    np.testing.assert_allclose(np.array(rewards) - hold, plain, rtol=0, atol=1e-12)
+
+
+def test_a_hold_rate_on_an_env_without_a_hold_is_a_typed_error() -> None:
+    with pytest.raises(ShapingError, match=r"^hold_rate must be finite"):
+        SuccessBonus(gym.make(UNIT_MASS_V1), hold_rate=-0.5)
+    with pytest.raises(ShapingError, match=r"^hold_rate > 0 needs an env with a hold_time"):
+        SuccessBonus(gym.make("CartPole-v1"), hold_rate=0.5)
