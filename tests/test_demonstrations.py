@@ -86,9 +86,14 @@ def test_under_a_residual_wrapper_a_demonstration_is_the_zero_residual() -> None
     assert all(not t.action.any() for t in demos)
     plain = collect_demonstrations(gym.make(UNIT_MASS_V1, gains="variable_kd"), 1, [3])
     assert all(np.array_equal(a.obs, b.obs) for a, b in zip(demos, plain, strict=True))
-    middle = ResidualWrapper(gym.make(UNIT_MASS_V1, gains="variable_kd"), gain_origin="middle")
-    with pytest.raises(DemonstrationError, match="need gain_origin='fixed'"):
-        collect_demonstrations(middle, 1, [3])
+    # gain_origin "middle" passes the gain slice through: the zero trajectory residual and the fixed gains encoded,
+    # the same physics
+    middle_env = ResidualWrapper(gym.make(UNIT_MASS_V1, gains="variable_kd"), gain_origin="middle")
+    middle = collect_demonstrations(middle_env, 1, [3])
+    encoded = middle_env.unwrapped.layout.encode().astype(np.float32)
+    assert encoded[0] == 0.0 and encoded[1:].any()
+    assert all(np.array_equal(t.action, encoded) for t in middle)
+    assert all(np.array_equal(a.next_obs, b.next_obs) for a, b in zip(middle, demos, strict=True))
 
 
 def test_a_task_without_a_scripted_baseline_has_no_demonstration_source() -> None:

@@ -9,7 +9,8 @@ with demonstrations and drawing every batch half from them, half from online dat
 * both sides get the same episodes (the same reset seeds and the same trajectory): in ``gains="fixed"``
   the demonstration action is the trajectory alone, in a variable mode the trajectory plus the fixed gains
   encoded (the baseline's own action), and under a :class:`~impedance_gym.policies.ResidualWrapper` with
-  ``gain_origin="fixed"`` it is the zero residual, which applies exactly the fixed agent's gains in force;
+  ``gain_origin="fixed"`` it is the zero residual, which applies exactly the fixed agent's gains in force
+  (with ``gain_origin="middle"``, the zero trajectory residual and the fixed gains encoded);
 * :class:`DemoReplayBuffer` keeps them apart from the online data and samples ``demo_ratio`` of each batch
   from them (0.5: RLPD's symmetric sampling).
 """
@@ -81,26 +82,29 @@ def demonstration_policy(env: gym.Env) -> Any:
 
     Raises:
         NoDemonstrationSourceError: the id has no scripted baseline.
-        DemonstrationError: a residual wrapper whose zero gain action is not the fixed gains
-            (``gain_origin="middle"``).
     """
     from ..policies.scripted import scripted_policy
 
     check_demonstration_source(env.spec.id if env.spec is not None else None)
     residual = _residual_wrapper(env)
-    if residual is not None:
-        if residual.gain_origin != "fixed":
-            raise DemonstrationError(
-                "demonstrations under a ResidualWrapper need gain_origin='fixed' (its zero action is the fixed "
-                f"gains), got {residual.gain_origin!r}"
-            )
-        zero = np.zeros(env.action_space.shape)
-        return lambda obs: zero
-    baseline = scripted_policy(env)
-    baseline.reset()
     base = env.unwrapped
     layout = base.layout
     relative_inertia = "M" in layout.variable_gains and base.inertia_scale is not None
+    if residual is not None:
+        if residual.gain_origin == "fixed":
+            zero = np.zeros(env.action_space.shape)
+            return lambda obs: zero
+
+        # gain_origin "middle": the gain slice reaches the env as it is, so the zero residual and the fixed
+        # gains encoded (the trajectory slice of encode() is 0)
+        def residual_act(obs: np.ndarray) -> np.ndarray:
+            if relative_inertia:
+                return layout.encode(M=base.fixed_gains_in_force()["M"] / base.inertia_scale)
+            return layout.encode()
+
+        return residual_act
+    baseline = scripted_policy(env)
+    baseline.reset()
 
     def act(obs: np.ndarray) -> np.ndarray:
         # The baseline's trajectory as its predict gives it (float32, as a policy's and as ResidualWrapper's
