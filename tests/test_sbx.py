@@ -54,8 +54,14 @@ def test_the_default_off_policy_yaml_is_64x64_with_32_fused_updates_at_utd_1_and
     assert hyperparams["policy_kwargs"] == "dict(net_arch=[64, 64], layer_norm=True)"
     assert hyperparams["gradient_steps"] == 32
     assert hyperparams["train_freq"] * hyperparams["n_envs"] == hyperparams["gradient_steps"]  # UTD 1
-    ((wrapper, kwargs),) = (next(iter(item.items())) for item in hyperparams["env_wrapper"])
-    assert wrapper == "impedance_gym.policies.ResidualWrapper" and kwargs["gain_origin"] == "fixed"
+    wrappers = [next(iter(item.items())) for item in hyperparams["env_wrapper"]]
+    wrapper, kwargs = wrappers[0]
+    assert wrapper == "impedance_gym.policies.ResidualWrapper"
+    if env_id == UNIT_MASS_V1:  # session 11: no dead zone at the fixed zeta's bound, and the success shaped in
+        assert kwargs["gain_origin"] == "middle"
+        assert wrappers[1:] == [("impedance_gym.policies.shaping.SuccessBonus", {"bonus": 20.0, "hold_rate": 0.5})]
+    else:
+        assert kwargs["gain_origin"] == "fixed" and len(wrappers) == 1
 
 
 def test_an_unknown_algo_lists_the_sbx_ones() -> None:
@@ -105,7 +111,9 @@ def test_train_resume_load_and_provenance_through_the_cli(tmp_path) -> None:
     buffer = load_from_pkl(out / "checkpoints" / pointer["files"]["replay_buffer"])
     # 20 whole demonstration episodes of 80 steps, apart from the 1024 online steps
     assert isinstance(buffer, DemoReplayBuffer) and buffer.demos.size() == 20 * 80 and buffer.size() == 1024
-    assert not buffer.demos.actions[: 20 * 80].any()  # under the residual wrapper: the zero residual
+    # under the residual wrapper (gain_origin middle): the zero trajectory residual, the fixed gains encoded
+    fixed_gains = policies.load(out, snapshot="last").make_env().unwrapped.layout.encode().astype(np.float32)
+    assert np.array_equal(np.unique(buffer.demos.actions[: 20 * 80, 0], axis=0), fixed_gains[None])
     second = run_cli("train", "--out", str(out), "--resume", "--steps", "2048", "--no-progress-bar", timeout=600)
     assert second.returncode == 0, second.stderr
     assert "resuming from 1024 steps" in second.stdout

@@ -9,6 +9,11 @@
 # its deterministic actions (|a| <= 0.09) returned -946 on an episode where the zero residual returned -49, and
 # the variable_kd run's first training episodes returned about -900 (docs/training.md). learning_starts 0: no
 # uniform-random warm-up. gamma and tau as UnitMass-v0's sac.yml.
+# Session 11 (docs/training.md, "why it did not learn"): gain_origin middle, since 'fixed' is flat for a >= 0 at
+# the fixed zeta 2 (its bound), so the critic had no gradient in half the zeta action; and SuccessBonus (20 once
+# at success, 0.5 per step times the hold fraction), since the force term pays ~0.96 of itself to a press whose
+# ripple fails the hold. Demonstrations under 'middle': the zero trajectory residual, the fixed gains encoded.
+# Seed 0, 200k steps: variable_kd 0.23 [0.16, 0.29] success against the fixed side's 0.08 [0.04, 0.13] (n = 150).
 # hyperparams: one rl-zoo3 entry; run: impedance-gym train's own settings, in environment steps summed over the envs.
 hyperparams:
   n_timesteps: 300000
@@ -18,7 +23,10 @@ hyperparams:
   env_wrapper:
     - impedance_gym.policies.ResidualWrapper:
         residual_scale: 0.2
-        gain_origin: fixed
+        gain_origin: middle
+    - impedance_gym.policies.shaping.SuccessBonus:
+        bonus: 20.0
+        hold_rate: 0.5
   learning_rate: 0.0003
   buffer_size: 300000
   batch_size: 256
