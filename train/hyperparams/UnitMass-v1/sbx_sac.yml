@@ -14,6 +14,7 @@
 # at success, 0.5 per step times the hold fraction), since the force term pays ~0.96 of itself to a press whose
 # ripple fails the hold. Demonstrations under 'middle': the zero trajectory residual, the fixed gains encoded.
 # Seed 0, 200k steps: variable_kd 0.23 [0.16, 0.29] success against the fixed side's 0.08 [0.04, 0.13] (n = 150).
+# Seed 1, 200k steps: variable_kd 0.06 [0.03, 0.10] (a local optimum at the lowest K* in contact): 1 of 2 seeds.
 # hyperparams: one rl-zoo3 entry; run: impedance-gym train's own settings, in environment steps summed over the envs.
 hyperparams:
   n_timesteps: 300000
