@@ -473,6 +473,19 @@ def cartesian_physics_step(
 
 
 @numba.njit(cache=True, inline="always")
+def _tool_force(pointers, nbody, tool_ids):
+    """The force part of ``cfrc_ext`` summed over the tool bodies, in body order as the Python path sums, (3,)."""
+    cfrc_ext = numba.carray(_as_float_pointer(pointers[PTR_CFRC_EXT]), (nbody, 6))
+    total = np.empty(3)
+    for i in range(3):
+        total[i] = cfrc_ext[tool_ids[0], 3 + i]
+    for b in range(1, tool_ids.shape[0]):
+        for i in range(3):
+            total[i] += cfrc_ext[tool_ids[b], 3 + i]
+    return total
+
+
+@numba.njit(cache=True, inline="always")
 def _write_wrench(pointers, dims, applied):
     """:meth:`ImpedanceArm._write_external_wrench`: the wrench ``applied[1:7]`` into ``xfrc_applied`` of the tool
     body, its torque moved from the end-effector site to the body's centre of mass (as ``cross3``)."""
@@ -540,13 +553,7 @@ def _feedback_law_contact(
     if status != OK or not record:
         return status, clipped
     # ImpedanceArm.record_contact_force: the last physics step's external force on the tool (cfrc_ext).
-    cfrc_ext = numba.carray(_as_float_pointer(pointers[PTR_CFRC_EXT]), (nbody, 6))
-    total = np.empty(3)
-    for i in range(3):
-        total[i] = cfrc_ext[tool_ids[0], 3 + i]
-    for b in range(1, tool_ids.shape[0]):
-        for i in range(3):
-            total[i] += cfrc_ext[tool_ids[b], 3 + i]
+    total = _tool_force(pointers, nbody, tool_ids)
     force = math.sqrt(ccall_double(functions[DDOT], (np.int64(3), total.ctypes.data, np.int64(1),
                                                         total.ctypes.data, np.int64(1))))  # fmt: skip
     if force > contact[0] or force != force:  # NaN is kept: a diverged step must show
@@ -718,13 +725,7 @@ def spindle_wrench(layout, values, spindle, errors, forces, time, elapsed):
     applied = values[params_start + 164 + 3 * n :]
     nbody, nsite = dims[DIM_NBODY], dims[DIM_NSITE]
     # The contact: cfrc_ext (the last physics step's) on the tool bodies, less the wrench applied then.
-    cfrc_ext = numba.carray(_as_float_pointer(pointers[PTR_CFRC_EXT]), (nbody, 6))
-    contact = np.empty(3)
-    for i in range(3):
-        contact[i] = cfrc_ext[tool_ids[0], 3 + i]
-    for b in range(1, tool_ids.shape[0]):
-        for i in range(3):
-            contact[i] += cfrc_ext[tool_ids[b], 3 + i]
+    contact = _tool_force(pointers, nbody, tool_ids)
     for i in range(3):
         contact[i] = contact[i] - applied[1 + i]
     wrench = np.zeros(6)
