@@ -733,8 +733,14 @@ def spindle_wrench(layout, values, spindle, errors, forces, time, elapsed):
         k = int(spindle[SPINDLE_FORCES])
         forces[k, 0], forces[k, 1] = time, contact[2]
         spindle[SPINDLE_FORCES] = k + 1
-    elif math.sqrt(ccall_double(functions[DDOT], (np.int64(3), contact.ctypes.data, np.int64(1),
-                                                  contact.ctypes.data, np.int64(1)))) > spindle[SPINDLE_THRESHOLD]:
+    elif (
+        math.sqrt(
+            ccall_double(
+                functions[DDOT], (np.int64(3), contact.ctypes.data, np.int64(1), contact.ctypes.data, np.int64(1))
+            )
+        )
+        > spindle[SPINDLE_THRESHOLD]
+    ):
         spindle[SPINDLE_TOUCHED] = 1.0
     else:
         # CartesianSegment.sample(elapsed).position: W (3, 4) . sample_knots (4, 7), numpy's dgemm.

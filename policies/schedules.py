@@ -404,7 +404,6 @@ def door_hand(env: gym.Env) -> ScheduleParams:
     )
 
 
-
 def feeder_insert_hand(env: gym.Env) -> ScheduleParams:
     """FeederInsert-v0: heavy, stiff and damped laterally until contact (M* 4 x Lambda, K* 5000 N/m, zeta 2:
     |Z(15 Hz)| = 3.3e5 N/m holds the tool vibration's error circle to 24 µm at 8 N), then light (M* 0.75 x Lambda,

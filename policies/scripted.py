@@ -555,7 +555,9 @@ class FeederGuardedInsert(ScriptedPolicy):
         super().__init__(env)
         layout = base.observation_layout
         self.offset_slice, self.task_slice, self.wrench_slice = (
-            layout["target_offset"], layout["task"], layout["wrench"]
+            layout["target_offset"],
+            layout["task"],
+            layout["wrench"],
         )
         self.task_entries = base.task_observation_layout.slices()
         self.scale_p, self.scale_r = base.trajectory_scale

@@ -236,8 +236,14 @@ def test_the_compiled_spindle_gives_the_python_spindle_bit_for_bit_through_the_t
             inner._reward_terms = recorded_reward_terms
             while after_touch < 8 and len(rows) < 150:
                 obs, reward, terminated, _, info = env.step(policy.predict(obs)[0])
-                rows.append((obs, reward, terminated, *(info[key] for key in sorted(info)
-                                                         if isinstance(info[key], (float, int, bool)))))
+                rows.append(
+                    (
+                        obs,
+                        reward,
+                        terminated,
+                        *(info[key] for key in sorted(info) if isinstance(info[key], (float, int, bool))),
+                    )
+                )
                 after_touch += bool(info["touched"])
             assert info["touched"], "the rollout must reach the touch"
             used = arm._compiled_profile is not None and arm._compiled_profile.verified
