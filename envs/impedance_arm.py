@@ -803,9 +803,7 @@ class _CompiledStep:
     def step(self, arm: ImpedanceArm) -> np.ndarray | None:
         """One physics step (substep > 0) once its ``external_wrench`` is known; None if the Python path must run
         it (nothing changed then but the applied wrench, which the Python path writes again, the same)."""
-        packed = self._packed
-        if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
-            self._pack(arm)
+        self.ensure_packed(arm)
         if not self.verified:
             return self._verify(arm)
         self._set_applied(arm.external_wrench)
@@ -832,9 +830,7 @@ class _CompiledStep:
         and whether ``mj_step1`` of one more has run whose torque the Python path must compute (its compiled step
         failed: nothing of it was kept but the applied wrench and the profile's records of that step, which the
         Python path then takes as this step's, without calling the profile again)."""
-        packed = self._packed
-        if packed[0] is not arm.segment or packed[1] is not arm.gains or packed[2] is not arm.posture:
-            self._pack(arm)
+        self.ensure_packed(arm)
         m, d, n = arm.model, arm.data, arm.n
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         layout, values, work, contact = self.layout, self.values, self.work, self.contact
