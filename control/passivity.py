@@ -155,23 +155,28 @@ def passive_saturation(torque: np.ndarray, low: np.ndarray, high: np.ndarray, po
     designed loop no power: ``power · (tau - torque) <= 0``, with ``power`` (shape (n,), W per N·m) the loop's
     energy rate per unit of torque error. It is ``clip(torque - mu power)`` for the smallest ``mu >= 0`` that
     meets the bound (found by bisection; the box's most dissipative corner if none does)."""
-    clipped = np.minimum(np.maximum(torque, low), high)
-    if float(power @ (clipped - torque)) <= 0.0:
+
+    def saturated(mu: float) -> np.ndarray:
+        return np.minimum(np.maximum(torque - mu * power, low), high)
+
+    def passive(candidate: np.ndarray) -> bool:
+        return float(power @ (candidate - torque)) <= 0.0
+
+    clipped = saturated(0.0)
+    if passive(clipped):
         return clipped
-    scale = float(np.max(high - low)) / max(float(np.max(np.abs(power))), 1e-300)
-    lo_mu, hi_mu = 0.0, scale
-    for _ in range(60):
-        candidate = np.minimum(np.maximum(torque - hi_mu * power, low), high)
-        if float(power @ (candidate - torque)) <= 0.0:
+    lo_mu, hi_mu = 0.0, float(np.max(high - low)) / max(float(np.max(np.abs(power))), 1e-300)
+    for _ in range(60):  # bracket: double mu until the clip is passive
+        candidate = saturated(hi_mu)
+        if passive(candidate):
             break
         hi_mu *= 2.0
     else:
         return candidate
     for _ in range(50):
         mid = 0.5 * (lo_mu + hi_mu)
-        candidate = np.minimum(np.maximum(torque - mid * power, low), high)
-        if float(power @ (candidate - torque)) <= 0.0:
+        if passive(saturated(mid)):
             hi_mu = mid
         else:
             lo_mu = mid
-    return np.minimum(np.maximum(torque - hi_mu * power, low), high)
+    return saturated(hi_mu)
