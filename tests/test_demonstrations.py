@@ -145,3 +145,71 @@ def test_demonstrations_are_refused_before_any_env_is_built_for_ppo_and_bad_rati
         resolve_config(UNIT_MASS_V0, "ppo", run={"demo_episodes": 2})
     with pytest.raises(InvalidHyperparamsError, match=r"demo_ratio must be a number in \[0, 1\], got 2"):
         resolve_config(UNIT_MASS_V0, "sac", run={"demo_episodes": 2, "demo_ratio": 2})
+
+
+def _episode_buffer(n_steps: int, gamma: float) -> DemoReplayBuffer:
+    """Demonstrations: one 4-step episode with rewards 1, 2, 3, 4 (terminated); online: one 5-step episode with
+    rewards 10, 20, 30, 40, 50 (truncated: its last step bootstraps)."""
+    buffer = DemoReplayBuffer(100, *SPACES, device="cpu", demo_ratio=0.5, n_steps=n_steps, gamma=gamma)
+    buffer.add_demonstrations(
+        [Transition(np.full(3, r, np.float32), np.full(3, r + 1, np.float32), np.zeros(2, np.float32), r, r == 4, False)
+         for r in (1.0, 2.0, 3.0, 4.0)]
+    )  # fmt: skip
+    for i, r in enumerate((10.0, 20.0, 30.0, 40.0, 50.0)):
+        obs, last = np.full((1, 3), r, np.float32), i == 4
+        buffer.add(obs, obs + 1, np.zeros((1, 2), np.float32), np.array([r]), np.array([last]),
+                   [{"TimeLimit.truncated": last}])  # fmt: skip
+    return buffer
+
+
+def test_n_step_returns_are_the_discounted_sums_cut_at_the_episode_end() -> None:
+    gamma = 0.5
+    buffer = _episode_buffer(3, gamma)
+    batch = buffer.sample(2000)
+    first = batch.observations[:, 0].numpy()
+    returns, discounts, dones = (t[:, 0].numpy() for t in (batch.rewards, batch.discounts, batch.dones))
+    nexts = batch.next_observations[:, 0].numpy()
+    # demonstrations (terminated at reward 4): 1 + 2/2 + 3/4, 2 + 3/2 + 4/4, 3 + 4/2, 4
+    expected = {1.0: (2.75, 4.0, 0.125, 0.0), 2.0: (4.5, 5.0, 0.125, 1.0), 3.0: (5.0, 5.0, 0.25, 1.0),
+                4.0: (4.0, 5.0, 0.5, 1.0),
+                # online (truncated at 50, so never done): three steps, then what is left of the episode
+                10.0: (27.5, 31.0, 0.125, 0.0), 20.0: (45.0, 41.0, 0.125, 0.0), 30.0: (62.5, 51.0, 0.125, 0.0),
+                40.0: (65.0, 51.0, 0.25, 0.0), 50.0: (50.0, 51.0, 0.5, 0.0)}  # fmt: skip
+    assert set(np.unique(first)) == set(expected)
+    for start, (ret, nxt, discount, done) in expected.items():
+        rows = first == start
+        assert np.allclose(returns[rows], ret, rtol=0, atol=1e-5), start
+        assert np.all(nexts[rows] == nxt) and np.allclose(discounts[rows], discount) and np.all(dones[rows] == done)
+    assert abs(float((first < 5).mean()) - 0.5) < 1e-9  # still half demonstrations
+
+
+def test_one_step_samples_are_sb3s_replay_buffer_samples() -> None:
+    batch = _episode_buffer(1, 0.99).sample(64)
+    assert batch.discounts is None  # sbx then uses its own gamma, as without this buffer
+    assert bool((batch.rewards[:, 0] == batch.observations[:, 0]).all())
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"n_steps": 0}, r"n_steps must be an integer >= 1, got 0"),
+    ({"n_steps": 2.5}, r"n_steps must be an integer >= 1, got 2.5"),
+    ({"n_steps": 3, "gamma": 1.5}, r"gamma must be in \(0, 1\], got 1.5"),
+])  # fmt: skip
+def test_bad_n_step_settings_are_refused(kwargs: dict, message: str) -> None:
+    with pytest.raises(DemonstrationError, match=message):
+        DemoReplayBuffer(10, *SPACES, device="cpu", **kwargs)
+
+
+def test_a_runs_n_steps_reaches_the_demonstration_buffer_with_the_runs_gamma(tmp_path) -> None:
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    from impedance_gym.policies.artifacts import read_snapshot
+    from impedance_gym.train.config import resolve_config
+    from impedance_gym.train.run import train
+
+    run = {"demo_episodes": 1, "eval_freq": 0, "checkpoint_freq": 100, "vec_env": "dummy"}
+    hyperparams = {"learning_starts": 50, "n_steps": 4, "gamma": 0.9}
+    config = resolve_config(UNIT_MASS_V0, "sac", steps=100, n_envs=1, run=run, hyperparams=hyperparams)
+    checkpoints = train(config, tmp_path / "run", verbose=0).out / "checkpoints"
+    buffer = load_from_pkl(checkpoints / read_snapshot(checkpoints)["files"]["replay_buffer"])
+    assert isinstance(buffer, DemoReplayBuffer) and (buffer.n_steps, buffer.gamma) == (4, 0.9)
+    assert buffer.demos.n_steps == 4 and float(buffer.sample(8).discounts.max()) <= 0.9 + 1e-6

@@ -12,7 +12,10 @@ with demonstrations and drawing every batch half from them, half from online dat
   ``gain_origin="fixed"`` it is the zero residual, which applies exactly the fixed agent's gains in force
   (with ``gain_origin="middle"``, the zero trajectory residual and the fixed gains encoded);
 * :class:`DemoReplayBuffer` keeps them apart from the online data and samples ``demo_ratio`` of each batch
-  from them (0.5: RLPD's symmetric sampling).
+  from them (0.5: RLPD's symmetric sampling);
+* with ``n_steps > 1`` both parts return SB3's uncorrected n-step returns
+  (:class:`~stable_baselines3.common.buffers.NStepReplayBuffer`'s arithmetic), so the value of an exploratory
+  deviation held over several steps reaches the critic as what it earned, not as the current policy's value.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from typing import Any, NamedTuple
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.buffers import NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from ..control.exceptions import ImpedanceGymError
@@ -151,7 +154,14 @@ class DemoReplayBuffer(ReplayBuffer):
     Args:
         demo_ratio: the share of each batch drawn from the demonstrations, in [0, 1].
         demo_size: the demonstration buffer's capacity, transitions.
+        n_steps: the return's horizon, steps (1: one-step TD targets, as ``ReplayBuffer``; > 1: SB3's n-step
+            returns, discounted by ``gamma``, cut at episode ends, with ``discounts`` = gamma^k in the samples).
+        gamma: the algorithm's discount (used only with ``n_steps > 1``).
         (the rest as ``ReplayBuffer``)
+
+    Raises:
+        DemonstrationError: ``demo_ratio`` outside [0, 1], ``n_steps`` not an integer >= 1, or ``gamma`` outside
+            (0, 1].
     """
 
     def __init__(
@@ -165,16 +175,24 @@ class DemoReplayBuffer(ReplayBuffer):
         handle_timeout_termination: bool = True,
         demo_ratio: float = 0.5,
         demo_size: int = 50_000,
+        n_steps: int = 1,
+        gamma: float = 0.99,
     ) -> None:
         if not 0.0 <= float(demo_ratio) <= 1.0:
             raise DemonstrationError(f"demo_ratio must be in [0, 1], got {demo_ratio!r}")
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+            raise DemonstrationError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+        if not 0.0 < float(gamma) <= 1.0:
+            raise DemonstrationError(f"gamma must be in (0, 1], got {gamma!r}")
         super().__init__(
             buffer_size, observation_space, action_space, device, n_envs, optimize_memory_usage,
             handle_timeout_termination,
         )  # fmt: skip
         self.demo_ratio = float(demo_ratio)
-        self.demos = ReplayBuffer(
-            demo_size, observation_space, action_space, device, 1, False, handle_timeout_termination
+        self.n_steps, self.gamma = n_steps, float(gamma)
+        n_step = {"n_steps": n_steps, "gamma": self.gamma} if n_steps > 1 else {}
+        self.demos = (NStepReplayBuffer if n_steps > 1 else ReplayBuffer)(
+            demo_size, observation_space, action_space, device, 1, False, handle_timeout_termination, **n_step
         )
 
     def add_demonstrations(self, transitions: Sequence[Transition]) -> None:
@@ -183,6 +201,11 @@ class DemoReplayBuffer(ReplayBuffer):
             infos = [{"TimeLimit.truncated": t.truncated and not t.terminated}]
             done = np.array([t.terminated or t.truncated])
             self.demos.add(t.obs[None], t.next_obs[None], t.action[None], np.array([t.reward]), done, infos)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> ReplayBufferSamples:
+        if self.n_steps > 1:  # the same arithmetic as SB3's NStepReplayBuffer, on this buffer's arrays
+            return NStepReplayBuffer._get_samples(self, batch_inds, env)  # type: ignore[arg-type]
+        return super()._get_samples(batch_inds, env)
 
     def sample(self, batch_size: int, env: Any = None) -> ReplayBufferSamples:
         n_demo = round(batch_size * self.demo_ratio) if self.demos.size() else 0

@@ -297,7 +297,11 @@ def _build_model(config: TrainConfig, venv: Any, layout: RunLayout, pointer: dic
         from .demonstrations import DemoReplayBuffer
 
         kwargs["replay_buffer_class"] = DemoReplayBuffer
-        kwargs["replay_buffer_kwargs"] = {**kwargs.get("replay_buffer_kwargs", {}), "demo_ratio": config.run.demo_ratio}
+        # SB3 ignores its n_steps with a custom buffer class; the buffer computes the n-step returns itself
+        n_step = {"n_steps": kwargs.pop("n_steps"), "gamma": kwargs.get("gamma", 0.99)} if "n_steps" in kwargs else {}
+        kwargs["replay_buffer_kwargs"] = {
+            **kwargs.get("replay_buffer_kwargs", {}), "demo_ratio": config.run.demo_ratio, **n_step
+        }  # fmt: skip
     try:
         model = cls(env=venv, seed=config.seed, **common, **kwargs)
     except TypeError as error:
