@@ -68,6 +68,19 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
                 budget="PPO from scratch, 2M env steps x 3 seeds per gains mode",
                 fixed_levels=("low", "medium", "high"),
             ),
+            CampaignCard(
+                name="unitmass_v1_sbx",
+                agents=tuple(
+                    f"unitmass_v1_sbx_sac_{mode}_seed{seed}_200k"
+                    for mode in ("variable_kd", "fixed")
+                    for seed in (0, 1, 2)
+                ),
+                runs="runs/campaign/unitmass_v1_sbx",
+                oracle="runs/oracle/unitmass_v1",
+                eval_out="runs/campaign/unitmass_v1_sbx_eval",
+                budget="sbx SAC (sbx_sac.yml: 20 demonstrations at the fixed gains, 50/50 batches, residual on the "
+                "scripted press), 200k env steps x 3 seeds per gains mode",
+            ),
         ),
     ),
     TaskCard(

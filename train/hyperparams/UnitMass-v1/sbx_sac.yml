@@ -15,12 +15,21 @@
 # ripple fails the hold. Demonstrations under 'middle': the zero trajectory residual, the fixed gains encoded.
 # Seed 0, 200k steps: variable_kd 0.23 [0.16, 0.29] success against the fixed side's 0.08 [0.04, 0.13] (n = 150).
 # Seed 1, 200k steps: variable_kd 0.06 [0.03, 0.10] (a local optimum at the lowest K* in contact): 1 of 2 seeds.
+# Session 12 (docs/training.md, "a filter on the gain actions"): the agents' contact gains changed from step to
+# step with the aliased force reading, and each change broke the hold; the same agent with its contact gains held
+# constant succeeded on 0.90-0.95 of 20 episodes. So: GainSmoothing(alpha 0.3) on the gain actions (a no-op for the
+# fixed side), the env's gain_rate_limit (K* by at most x1.5, zeta by 0.15 per step), exploration noise held per
+# 32-step collection (sbx's use_sde with sde_sample_freq -1) and a target entropy of 0 (wider noise).
 # hyperparams: one rl-zoo3 entry; run: impedance-gym train's own settings, in environment steps summed over the envs.
 hyperparams:
   n_timesteps: 300000
   policy: MlpPolicy
   n_envs: 1
   normalize: dict(norm_obs=True, norm_reward=False)
+  env_kwargs:
+    gain_rate_limit:
+      K: 0.405
+      damping_ratio: 0.15
   env_wrapper:
     - impedance_gym.policies.ResidualWrapper:
         residual_scale: 0.2
@@ -28,11 +37,16 @@ hyperparams:
     - impedance_gym.policies.shaping.SuccessBonus:
         bonus: 20.0
         hold_rate: 0.5
+    - impedance_gym.policies.gain_smoothing.GainSmoothing:
+        alpha: 0.3
   learning_rate: 0.0003
   buffer_size: 300000
   batch_size: 256
   learning_starts: 0
   ent_coef: auto_0.05
+  target_entropy: 0.0
+  use_sde: True
+  sde_sample_freq: -1
   gamma: 0.98
   tau: 0.02
   train_freq: 32
