@@ -7,7 +7,9 @@ For each agent (a run directory of ``impedance-gym train --algo sbx_sac`` or a s
 2. its success when, from the first touch on, its K* and zeta actions are replaced by a constant pair: its own
    trajectory and free-motion gains kept, so this asks whether constant contact gains exist that it could have
    learned;
-3. for an sbx run directory: its critic's min-Q at its own contact states (every fifth contact step of five
+3. its success with its gain actions low-passed (:class:`~impedance_gym.policies.gain_smoothing.GainSmoothing`,
+   alpha 0.3, added outside its own wrappers);
+4. for an sbx run directory: its critic's min-Q at its own contact states (every fifth contact step of five
    episodes), with the K* and zeta actions replaced by each pair, minus Q at its own action: the critic's view
    of a one-step change under the agent's current policy.
 
@@ -22,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from impedance_gym.policies import load
+from impedance_gym.policies.gain_smoothing import GainSmoothing
 
 SEEDS = range(30000, 30020)
 PAIRS = ((300.0, 0.5), (300.0, 1.0), (150.0, 0.5), (700.0, 0.5), (300.0, 1.9), (20.0, 1.9))
@@ -71,7 +74,7 @@ def _critic_table(agent: Any, sample: list) -> str:
 
 def main(paths: list[str]) -> None:
     print("| agent | success | free K*, zeta | contact K* (10-90 %), zeta (10-90 %) | "
-          + " | ".join(f"contact {k:g}, {z:g}" for k, z in PAIRS) + " |")  # fmt: skip
+          + " | ".join(f"contact {k:g}, {z:g}" for k, z in PAIRS) + " | gain actions smoothed (0.3) |")  # fmt: skip
     for path in paths:
         agent = load(path, snapshot="best")
         env = agent.make_env()
@@ -82,9 +85,10 @@ def main(paths: list[str]) -> None:
         k10, k50, k90 = np.percentile(contact[:, 0], (10, 50, 90))
         z10, z50, z90 = np.percentile(contact[:, 1], (10, 50, 90))
         overridden = [np.mean([_episode(agent, env, s, pair, None)[0] for s in SEEDS]) for pair in PAIRS]
+        smoothed = np.mean([_episode(agent, GainSmoothing(env, 0.3), s, None, None)[0] for s in SEEDS])
         print(f"| {path} | {np.mean([o[0] for o in own]):.2f} | {np.median(free[:, 0]):.0f}, "
               f"{np.median(free[:, 1]):.2f} | {k50:.0f} ({k10:.0f}-{k90:.0f}), {z50:.2f} ({z10:.2f}-{z90:.2f}) | "
-              + " | ".join(f"{s:.2f}" for s in overridden) + " |")  # fmt: skip
+              + " | ".join(f"{s:.2f}" for s in overridden) + f" | {smoothed:.2f} |")  # fmt: skip
         if hasattr(agent.model.policy, "qf_state"):
             print(f"|  critic | {_critic_table(agent, sample)} |")
 
