@@ -5,7 +5,8 @@ of a force that ripples at 15 Hz, sampled at 20 Hz, so they change from step to 
 spring's equilibrium and breaks the 0.5 s force hold that success needs. Held constant from the first touch, almost
 any contact gains its training reached would have succeeded (0.90-0.95 of 20 episodes, against 0.05 for its own
 actions), and the same agent with its gain actions filtered at ``alpha`` 0.3 succeeded on 0.80. A filter in the
-training loop lets the critic see those holds.
+training loop lets the critic see those holds: with it in UnitMass-v1's ``sbx_sac.yml``, three of three seeds
+reached 0.61-0.95 success at 200k env steps, against 0.06-0.08 for the fixed side (``docs/results.md``).
 
 :class:`GainSmoothing` filters only the gain slice of the action (``env.unwrapped.layout``'s slices after the
 trajectory); the trajectory passes unchanged. In ``gains="fixed"`` there is no gain slice and the wrapper passes
