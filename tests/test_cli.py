@@ -37,10 +37,12 @@ def test_demo_pairs_the_learned_agent_with_a_fixed_agent_of_its_budget():
     from impedance_gym.eval.campaign.demo import pick_agents, training_budget, training_score
 
     picked = pick_agents("impedance_gym/UnitMass-v1")
-    # the best-scored learned agent is a 2M-step one; the best-scored fixed agent overall is a 1M-step one
-    assert picked == {"learned": "unitmass_v1_ppo_variable_kd_seed0_2M", "fixed": "unitmass_v1_ppo_fixed_seed2_2M"}
-    assert training_budget(picked["learned"]) == training_budget(picked["fixed"]) == ("ppo", 2_000_000)
-    assert training_score("unitmass_v1_ppo_fixed_seed2") > training_score(picked["fixed"])
+    # the best-scored learned agent is an sbx 200k one (issue 24); its partner is the best sbx 200k fixed agent,
+    # not the PPO fixed agents of other budgets
+    assert picked == {"learned": "unitmass_v1_sbx_sac_variable_kd_seed0_200k",
+                      "fixed": "unitmass_v1_sbx_sac_fixed_seed2_200k"}  # fmt: skip
+    assert training_budget(picked["learned"]) == training_budget(picked["fixed"]) == ("sbx_sac", 200_000)
+    assert training_score("unitmass_v1_sbx_sac_fixed_seed0_200k") < training_score(picked["fixed"])
     assert training_budget("unitmass_v1_ppo_fixed_seed2") == ("ppo", 1_000_000)
 
 
