@@ -20,6 +20,8 @@
 # constant succeeded on 0.90-0.95 of 20 episodes. So: GainSmoothing(alpha 0.3) on the gain actions (a no-op for the
 # fixed side), the env's gain_rate_limit (K* by at most x1.5, zeta by 0.15 per step), exploration noise held per
 # 32-step collection (sbx's use_sde with sde_sample_freq -1) and a target entropy of 0 (wider noise).
+# The campaign at 200k env steps (docs/results.md, unitmass_v1_sbx): variable_kd 0.95 / 0.91 / 0.61 success against
+# fixed 0.08 / 0.06 / 0.07 (n = 150 each), 95 / 90 / 58 % of the oracle's gap.
 # hyperparams: one rl-zoo3 entry; run: impedance-gym train's own settings, in environment steps summed over the envs.
 hyperparams:
   n_timesteps: 300000
