@@ -59,7 +59,13 @@ def test_the_default_off_policy_yaml_is_64x64_with_32_fused_updates_at_utd_1_and
     assert wrapper == "impedance_gym.policies.ResidualWrapper"
     if env_id == UNIT_MASS_V1:  # session 11: no dead zone at the fixed zeta's bound, and the success shaped in
         assert kwargs["gain_origin"] == "middle"
-        assert wrappers[1:] == [("impedance_gym.policies.shaping.SuccessBonus", {"bonus": 20.0, "hold_rate": 0.5})]
+        assert wrappers[1:] == [
+            ("impedance_gym.policies.shaping.SuccessBonus", {"bonus": 20.0, "hold_rate": 0.5}),
+            ("impedance_gym.policies.gain_smoothing.GainSmoothing", {"alpha": 0.3}),  # session 12
+        ]
+        assert config.env_kwargs["gain_rate_limit"] == {"K": 0.405, "damping_ratio": 0.15}
+        noise = hyperparams["use_sde"], hyperparams["sde_sample_freq"], hyperparams["target_entropy"]
+        assert noise == (True, -1, 0.0)  # exploration noise held per collection, wider
     else:
         assert kwargs["gain_origin"] == "fixed" and len(wrappers) == 1
 
