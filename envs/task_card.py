@@ -91,6 +91,7 @@ class CampaignCard:
         fixed_levels: ``eval --fixed-gains`` levels (none: the oracle's best fixed gains are the reference).
         reference: the row the paired differences are taken against.
         metric: the metric of the paired differences.
+        target: the issue's target share of the oracle's gap, as the report states it.
     """
 
     name: str
@@ -104,6 +105,7 @@ class CampaignCard:
     fixed_levels: tuple[str, ...] = ()
     reference: str = "oracle best fixed"
     metric: str = "success"
+    target: str = "≥ 0.80 (issue 13)"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -80,6 +80,7 @@ SHIPPED_TASKS: tuple[TaskCard, ...] = (
                 eval_out="runs/campaign/unitmass_v1_sbx_eval",
                 budget="sbx SAC (sbx_sac.yml: 20 demonstrations at the fixed gains, 50/50 batches, residual on the "
                 "scripted press), 200k env steps x 3 seeds per gains mode",
+                target="≥ 0.50 for each seed, stretch ≥ 0.80 (issue 24)",
             ),
         ),
     ),

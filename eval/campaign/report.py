@@ -166,8 +166,8 @@ def section(task: str, spec: CampaignSpec, figures: dict[str, str]) -> str:
     lines += [
         "",
         f"Bold: the paired CI excludes 0. Share of the gap: ({spec.metric} - best fixed) / (best schedule - best "
-        f"fixed), with best fixed {fixed_level:.3g} and best schedule {schedule_level:.3g} (the issue's target is "
-        "≥ 0.80). Rows of the agents with their gains held at a fixed level are in the eval's `report.md`.",
+        f"fixed), with best fixed {fixed_level:.3g} and best schedule {schedule_level:.3g} (the target: "
+        f"{spec.target}). Rows of the agents with their gains held at a fixed level are in the eval's `report.md`.",
         "",
         *(f"![{caption}]({Path(path).name})\n" for caption, path in figures.items()),
     ]
