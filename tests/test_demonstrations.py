@@ -199,6 +199,7 @@ def test_bad_n_step_settings_are_refused(kwargs: dict, message: str) -> None:
         DemoReplayBuffer(10, *SPACES, device="cpu", **kwargs)
 
 
+@pytest.mark.slow  # a 100-step training run (about 2 s): the slow tier, as the one above
 def test_a_runs_n_steps_reaches_the_demonstration_buffer_with_the_runs_gamma(tmp_path) -> None:
     from stable_baselines3.common.save_util import load_from_pkl
 
