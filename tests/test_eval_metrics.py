@@ -219,6 +219,9 @@ def _rliable_estimates(x, y, reps, seeds):
 
     out = []
     for seed in seeds:
+        # rliable's bootstrap (arch) draws from numpy's global RNG whatever random_state says (measured: two calls
+        # with the same RandomState differed by 0.025), so the test depended on what ran before it; seed it here.
+        np.random.seed(seed)  # noqa: NPY002  (the global RNG is what rliable reads)
         with warnings.catch_warnings():  # arch: "random_state is deprecated" (rliable passes a RandomState)
             warnings.simplefilter("ignore", FutureWarning)
             iqm_point, iqm = rly.get_interval_estimates(
@@ -241,7 +244,7 @@ def test_iqm_and_probability_of_improvement_agree_with_rliable_within_its_bootst
     x = np.round(rng.normal(1.0, 1.0, 30), 1)  # rounded: ties, as in success rates and step counts
     y = np.round(rng.normal(0.5, 1.5, 25), 1)
     reps = 500
-    theirs = _rliable_estimates(x, y, reps, seeds=range(4))  # (4 seeds, [iqm, poi], [point, low, high])
+    theirs = _rliable_estimates(x, y, reps, seeds=range(12))  # (12 seeds, [iqm, poi], [point, low, high])
     ours = np.array([st.iqm_ci(x, reps, seed=0), st.probability_of_improvement(x, y, reps=reps, seed=0)])
     np.testing.assert_allclose(ours[:, 0], theirs[0, :, 0], rtol=1e-12)  # point estimates: exactly the same
     spread = theirs[:, :, 1:].std(axis=0, ddof=1)  # rliable's own seed-to-seed noise of each CI end
